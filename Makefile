@@ -1,0 +1,39 @@
+# Two commands for a newcomer: `make demo` and `make test`. Each sets up the venv,
+# installs the project and builds the FMUs first, so a fresh clone needs nothing else.
+PYTHON ?= python3
+VENV   := .venv
+PY     := $(VENV)/bin/python
+STAMP  := $(VENV)/.installed
+FMUS   := build/fmus
+SOURCES := $(shell find models fmus -name '*.py' -o -name '*.c' -o -name '*.h' 2>/dev/null)
+
+.PHONY: all venv fmus demo test bench clean
+
+all: test
+
+venv: $(STAMP)
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -e '.[test,interop]' || $(PY) -m pip install --quiet -e '.[test]'
+	touch $@
+
+# The build is reproducible (GUIDs derived from the sources), so rebuilding is cheap and safe.
+$(FMUS)/.built: $(STAMP) $(SOURCES)
+	$(VENV)/bin/cosim build --out $(FMUS)
+	touch $@
+
+fmus: $(FMUS)/.built
+
+demo: fmus
+	$(VENV)/bin/cosim paper --out out/paper
+
+test: fmus
+	$(PY) -m pytest -n 2 -q tests
+
+bench: fmus
+	$(PY) -m benchmarks.run --out out/bench
+
+clean:
+	rm -rf build out $(VENV)

@@ -1,0 +1,1 @@
+"""Example systems (.ssd) and the paper's scenarios and report."""

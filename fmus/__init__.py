@@ -1,0 +1,1 @@
+"""Thin PythonFMU wrappers over ``models`` and the reproducible FMU build."""
