@@ -1,0 +1,133 @@
+"""What the master needs to know of an FMU, read once from its modelDescription.xml.
+
+A thin layer over :func:`fmpy.read_model_description` (as libcosim's
+``model_description``): variables by name, their causality, type, unit and start,
+the output → input direct-feedthrough dependencies of ``ModelStructure``, the unit
+definitions and the co-simulation capability flags.
+"""
+from __future__ import annotations
+
+import zipfile
+from dataclasses import dataclass, field
+from functools import lru_cache
+from pathlib import Path
+
+from .errors import FmuLoadError
+from .system import Unit
+
+_BASE = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
+
+
+@dataclass(frozen=True)
+class Variable:
+    """One FMI scalar variable (FMI 2.0 names)."""
+
+    name: str
+    value_reference: int
+    type: str  # Real | Integer | Boolean | String | Enumeration
+    causality: str
+    variability: str
+    initial: str | None
+    start: object
+    unit: str | None
+    description: str | None
+
+
+@dataclass
+class ModelDescription:
+    """The parts of an FMI 2.0 model description a master uses."""
+
+    path: Path
+    model_name: str
+    model_identifier: str
+    guid: str
+    fmi_version: str
+    variables: dict[str, Variable]
+    units: dict[str, Unit]
+    #: output name -> names of the inputs it depends on at the same instant
+    feedthrough: dict[str, frozenset[str]]
+    can_handle_variable_step: bool
+    can_get_and_set_state: bool
+    default_step: float | None
+    default_stop: float | None
+    fmpy: object = field(repr=False)  # the fmpy ModelDescription, for the slave layer
+
+    def by_causality(self, causality: str) -> list[Variable]:
+        return [v for v in self.variables.values() if v.causality == causality]
+
+    def variable(self, name: str, component: str = "") -> Variable:
+        """The variable ``name``; a one-line error naming the component if there is none."""
+        try:
+            return self.variables[name]
+        except KeyError:
+            where = f"component {component!r} ({self.path.name})" if component else str(self.path)
+            raise FmuLoadError(f"{where} has no variable {name!r}") from None
+
+
+def read(path: str | Path) -> ModelDescription:
+    """Read and summarise the model description of the FMU at ``path`` (cached by path+mtime)."""
+    path = Path(path).resolve()
+    if not path.exists():
+        raise FmuLoadError(f"{path}: FMU not found")
+    return _read(path, path.stat().st_mtime_ns)
+
+
+@lru_cache(maxsize=128)
+def _read(path: Path, _mtime: int) -> ModelDescription:
+    import fmpy
+
+    try:
+        md = fmpy.read_model_description(str(path), validate=False)
+    except (zipfile.BadZipFile, KeyError, OSError, ValueError, Exception) as exc:  # noqa: B014
+        raise FmuLoadError(f"{path}: not a readable FMU ({exc.__class__.__name__}: {exc})") from None
+    if md.fmiVersion != "2.0" or md.coSimulation is None:
+        raise FmuLoadError(f"{path}: not an FMI 2.0 co-simulation FMU")
+    variables = {
+        v.name: Variable(v.name, v.valueReference, v.type, v.causality, v.variability,
+                         v.initial, v.start, _unit_name(v), v.description)
+        for v in md.modelVariables
+    }
+    cs = md.coSimulation
+    de = md.defaultExperiment
+    return ModelDescription(
+        path=path, model_name=md.modelName, model_identifier=cs.modelIdentifier,
+        guid=md.guid, fmi_version=md.fmiVersion, variables=variables,
+        units={u.name: _unit(u) for u in md.unitDefinitions},
+        feedthrough=_feedthrough(md),
+        can_handle_variable_step=bool(cs.canHandleVariableCommunicationStepSize),
+        can_get_and_set_state=bool(cs.canGetAndSetFMUstate),
+        default_step=float(de.stepSize) if de and de.stepSize else None,
+        default_stop=float(de.stopTime) if de and de.stopTime else None,
+        fmpy=md,
+    )
+
+
+def _unit_name(v) -> str | None:
+    if v.unit:
+        return v.unit
+    declared = getattr(v, "declaredType", None)
+    return getattr(declared, "unit", None) or None
+
+
+def _unit(u) -> Unit:
+    b = u.baseUnit
+    if b is None:
+        return Unit(u.name)
+    return Unit(u.name, tuple(int(getattr(b, k)) for k in _BASE), float(b.factor), float(b.offset))
+
+
+def _feedthrough(md) -> dict[str, frozenset[str]]:
+    """Outputs' same-instant dependencies on inputs (FMI 2.0 §2.2.8).
+
+    An output without a ``dependencies`` attribute depends on every input; dependencies
+    on states, parameters or time are not feedthrough and are dropped.
+    """
+    inputs = frozenset(v.name for v in md.modelVariables if v.causality == "input")
+    result = {}
+    for unknown in md.outputs:
+        deps = unknown.dependencies
+        if deps is None:
+            result[unknown.variable.name] = inputs
+        else:
+            result[unknown.variable.name] = frozenset(d.name for d in deps if d.name in inputs)
+    return result

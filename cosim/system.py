@@ -1,0 +1,146 @@
+"""A co-simulation system in memory: components, connections, parameters, units.
+
+This is the model that the SSP reader fills, the SSP writer writes and the algorithm
+runs. Names follow SSP 1.0 (SystemStructureDescription): a *component* has *connectors*,
+a *connection* joins ``startElement.startConnector`` to ``endElement.endConnector`` and
+may carry a *LinearTransformation*. A system can also be built in code::
+
+    sys = System("quarter_car")
+    sys.add_component("road", "../build/fmus/Road.fmu", parameters={"kind": "bump"})
+    sys.add_component("tyre", "../build/fmus/Tyre.fmu")
+    sys.connect("road.z_r", "tyre.z_r")
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from fractions import Fraction
+from pathlib import Path
+
+from .errors import SystemDescriptionError
+
+
+
+@dataclass
+class LinearTransformation:
+    """SSP ``LinearTransformation``: ``end = factor * start + offset`` (after unit conversion)."""
+
+    factor: float = 1.0
+    offset: float = 0.0
+
+
+@dataclass
+class Unit:
+    """An SSP/FMI unit: ``value_SI = factor * value + offset`` with SI base-unit exponents."""
+
+    name: str
+    exponents: tuple[int, int, int, int, int, int, int, int] = (0,) * 8  # kg m s A K mol cd rad
+    factor: float = 1.0
+    offset: float = 0.0
+
+
+@dataclass
+class Connector:
+    """A component's connector as declared in the SSD (SSP 1.0 ``ssd:Connector``)."""
+
+    name: str
+    kind: str  # input | output | parameter | calculatedParameter | inout
+    type: str | None = None  # Real | Integer | Boolean | String | None (unknown)
+    unit: str | None = None
+
+
+@dataclass
+class Component:
+    """One FMU in the system.
+
+    ``source`` is as written in the SSD; ``path`` is the resolved FMU file.
+    ``rate`` is the component's communication step as a multiple of the system's base
+    step: 1 (the default), an integer n (steps every n base steps), or 1/n (n sub-steps
+    per base step, exchanging values with the other components of the same rate).
+    """
+
+    name: str
+    source: str
+    path: Path | None = None
+    connectors: dict[str, Connector] = field(default_factory=dict)
+    parameters: dict[str, object] = field(default_factory=dict)
+    rate: Fraction = Fraction(1)
+
+
+@dataclass
+class Connection:
+    """``start`` and ``end`` are ``(element, connector)``; element ``""`` is the system."""
+
+    start: tuple[str, str]
+    end: tuple[str, str]
+    transformation: LinearTransformation | None = None
+    suppress_unit_conversion: bool = False
+
+    def __str__(self) -> str:
+        return f"{'.'.join(filter(None, self.start))} -> {'.'.join(filter(None, self.end))}"
+
+
+@dataclass
+class System:
+    """A system of FMU components (an SSP ``ssd:System``) with its default experiment."""
+
+    name: str
+    components: dict[str, Component] = field(default_factory=dict)
+    connections: list[Connection] = field(default_factory=list)
+    units: dict[str, Unit] = field(default_factory=dict)
+    start_time: float = 0.0
+    stop_time: float | None = None
+    step: float | None = None
+    source_file: Path | None = None
+    description: str | None = None
+
+    def add_component(self, name: str, source: str | Path, *, parameters: dict | None = None,
+                      rate: Fraction | int | str = 1) -> Component:
+        """Add an FMU component; ``source`` is a path (relative to the SSD when written)."""
+        if not name or "." in name:
+            raise SystemDescriptionError(f"component name {name!r}: must be non-empty and contain no dot")
+        if name in self.components:
+            raise SystemDescriptionError(f"component {name!r} already exists")
+        path = Path(source)
+        if self.source_file is not None and not path.is_absolute():
+            path = (self.source_file.parent / path).resolve()
+        comp = Component(name, str(source), path, parameters=dict(parameters or {}),
+                         rate=Fraction(rate))
+        self.components[name] = comp
+        return comp
+
+    def connect(self, start: str, end: str, *, factor: float | None = None,
+                offset: float | None = None, suppress_unit_conversion: bool = False) -> Connection:
+        """Connect ``"comp.var"`` to ``"comp.var"``; component names contain no dot."""
+        transformation = None
+        if factor is not None or offset is not None:
+            transformation = LinearTransformation(1.0 if factor is None else factor,
+                                                  0.0 if offset is None else offset)
+        conn = Connection(split_name(start), split_name(end), transformation,
+                          suppress_unit_conversion)
+        self.connections.append(conn)
+        return conn
+
+
+def split_name(qualified: str) -> tuple[str, str]:
+    """``"tyre.hub.z"`` -> ``("tyre", "hub.z")``: component names contain no dot."""
+    comp, dot, var = qualified.partition(".")
+    if not dot or not comp or not var:
+        raise SystemDescriptionError(f"{qualified!r}: expected COMPONENT.VARIABLE")
+    return comp, var
+
+
+@dataclass(frozen=True)
+class ResolvedConnection:
+    """A connection checked against the FMUs, ready for the algorithm.
+
+    ``end = factor * start + offset``: the unit conversion (start unit → end unit) composed
+    with the SSP LinearTransformation, in SSP's order (units first). For non-Real types
+    ``factor`` is 1 and ``offset`` 0. ``note`` says in words what is applied.
+    """
+
+    start: tuple[str, str]
+    end: tuple[str, str]
+    type: str
+    factor: float = 1.0
+    offset: float = 0.0
+    note: str = ""
