@@ -74,11 +74,13 @@ class HalfCarParams:
     def __post_init__(self):
         for f in fields(self):
             v = getattr(self, f.name)
-            ok = v >= 0.0 if f.name in ("bsl", "bsr", "h1", "h2") else v > 0.0
-            if not ok:
-                raise ValueError(f"HalfCarParams.{f.name} must be "
-                                 f"{'>= 0' if f.name in ('bsl', 'bsr', 'h1', 'h2') else '> 0'}"
-                                 f", got {v!r}")
+            may_be_zero = f.name in _MAY_BE_ZERO
+            if not (v >= 0.0 if may_be_zero else v > 0.0):
+                bound = ">= 0" if may_be_zero else "> 0"
+                raise ValueError(f"HalfCarParams.{f.name} must be {bound}, got {v!r}")
+
+
+_MAY_BE_ZERO = ("bsl", "bsr", "h1", "h2")
 
 
 def _roll_coefficients(p):
