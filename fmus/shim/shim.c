@@ -1,0 +1,277 @@
+/*
+ * libpython shim for PythonFMU FMUs (FMI 2.0 co-simulation).
+ *
+ * PythonFMU's binary (shipped next to this one as binaries/linux64/pythonfmu-export.so)
+ * leaves every Python C-API symbol undefined: it works inside a Python host (fmpy), but a
+ * C/C++ host (libcosim, ecos, a plain dlopen) fails with "undefined symbol:
+ * _Py_NoneStruct". This library is the FMU's binaries/linux64/<modelIdentifier>.so. On
+ * first use it
+ *   1. looks for a libpython already in the process (dlsym RTLD_DEFAULT) and, only if
+ *      there is none, dlopen()s the one found at build time, RTLD_GLOBAL, so that the real
+ *      library's Python symbols resolve against it;
+ *   2. if nobody has initialised Python yet, initialises it with the build-time home and
+ *      puts the build-time site-packages (the project's venv: numpy, scipy) in front of
+ *      the base interpreter's, without signal handlers, and releases the GIL so that
+ *      PythonFMU's PyGILState_Ensure works from any host thread;
+ *   3. dlopen()s the real library and forwards every fmi2* call of the CS API to it.
+ * The environment variables PNEUSIM_PYTHON_LIB, PNEUSIM_PYTHON_HOME and
+ * PNEUSIM_SITE_PACKAGES (':'-separated) override the build-time paths.
+ *
+ * Why we initialise Python here rather than let PythonFMU do it: PythonFMU finalises the
+ * interpreter when its last instance is freed, and numpy cannot be imported again after
+ * Py_Finalize; an interpreter that the shim started stays up for the life of the process.
+ */
+#define _GNU_SOURCE
+#include <dlfcn.h>
+#include <limits.h>
+#include <pthread.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "fmi2Functions.h"
+#include "shim_config.h" /* PNEUSIM_PYTHON_LIB, PNEUSIM_PYTHON_HOME, PNEUSIM_SITE_PACKAGES */
+
+#define REAL_LIBRARY "pythonfmu-export.so"
+
+/* Run once in __main__ after initialisation: put our site-packages (and their .pth
+ * entries) just before the first site-packages of the base interpreter, as a venv
+ * would see them. The list comes in an environment variable to avoid quoting paths. */
+static const char SITE_SETUP[] =
+    "def _pneusim_shim_paths():\n"
+    "    import os, site, sys\n"
+    "    sp = [p for p in os.environ.pop('_PNEUSIM_SHIM_SITE', '').split(os.pathsep) if p]\n"
+    "    before = list(sys.path)\n"
+    "    for p in sp:\n"
+    "        site.addsitedir(p)\n"
+    "    added = [p for p in sys.path if p not in before]\n"
+    "    at = next((i for i, p in enumerate(before) if p.endswith('site-packages')),\n"
+    "              len(before))\n"
+    "    sys.path[:] = before[:at] + added + before[at:]\n"
+    "_pneusim_shim_paths()\n"
+    "del _pneusim_shim_paths\n";
+
+static pthread_once_t load_once = PTHREAD_ONCE_INIT;
+static void *real_handle = NULL;
+static char load_error[PATH_MAX + 512] = "";
+
+static void set_error(const char *fmt, ...)
+{
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(load_error, sizeof load_error, fmt, ap);
+    va_end(ap);
+}
+
+static const char *setting(const char *env, const char *built_in)
+{
+    const char *v = getenv(env);
+    return (v && *v) ? v : built_in;
+}
+
+/* Python symbol: from the process if libpython is global there, else from `lib`. */
+static void *py_symbol(void *lib, const char *name)
+{
+    void *p = dlsym(RTLD_DEFAULT, name);
+    return (p || !lib) ? p : dlsym(lib, name);
+}
+
+/* Set `name` to `value` for the duration of Py_InitializeEx; NULL old value = unset. */
+static char *swap_env(const char *name, const char *value)
+{
+    const char *old = getenv(name);
+    char *saved = old ? strdup(old) : NULL;
+    if (value)
+        setenv(name, value, 1);
+    else
+        unsetenv(name);
+    return saved;
+}
+
+static int start_python(void *lib)
+{
+    int (*is_init)(void) = py_symbol(lib, "Py_IsInitialized");
+    void (*init_ex)(int) = py_symbol(lib, "Py_InitializeEx");
+    int (*run)(const char *) = py_symbol(lib, "PyRun_SimpleString");
+    void *(*save_thread)(void) = py_symbol(lib, "PyEval_SaveThread");
+    if (!is_init || !init_ex || !run || !save_thread) {
+        set_error("pneusim shim: the Python library lacks the embedding API");
+        return -1;
+    }
+    if (is_init())
+        return 0; /* a Python host (e.g. fmpy): its interpreter and sys.path are used */
+    /* A PYTHONHOME of the user's own wins over ours; ours is set only while Python
+     * reads it, so child processes of the host do not inherit it. */
+    const char *user_home = getenv("PYTHONHOME");
+    char *old_home = swap_env("PYTHONHOME",
+                              user_home ? user_home
+                                        : setting("PNEUSIM_PYTHON_HOME", PNEUSIM_PYTHON_HOME));
+    char *old_site = swap_env("_PNEUSIM_SHIM_SITE",
+                              setting("PNEUSIM_SITE_PACKAGES", PNEUSIM_SITE_PACKAGES));
+    init_ex(0); /* 0: leave the host's signal handlers alone */
+    swap_env("PYTHONHOME", old_home);
+    int rc = run(SITE_SETUP);
+    swap_env("_PNEUSIM_SHIM_SITE", old_site);
+    free(old_home);
+    free(old_site);
+    save_thread(); /* release the GIL; PythonFMU takes it per call */
+    if (rc != 0) {
+        set_error("pneusim shim: could not set up site-packages (see stderr)");
+        return -1;
+    }
+    return 0;
+}
+
+static void *load_python(void)
+{
+    if (dlsym(RTLD_DEFAULT, "Py_IsInitialized"))
+        return NULL; /* already in the process: never load a second libpython */
+    const char *path = setting("PNEUSIM_PYTHON_LIB", PNEUSIM_PYTHON_LIB);
+    /* NODELETE: an interpreter cannot be unloaded from a running process. */
+    void *lib = dlopen(path, RTLD_NOW | RTLD_GLOBAL | RTLD_NODELETE);
+    if (!lib)
+        set_error("pneusim shim: cannot load libpython (set PNEUSIM_PYTHON_LIB): %s",
+                  dlerror());
+    return lib;
+}
+
+static int real_library_path(char *out, size_t size)
+{
+    Dl_info info;
+    if (!dladdr((void *)&real_library_path, &info) || !info.dli_fname) {
+        set_error("pneusim shim: cannot find its own path (dladdr)");
+        return -1;
+    }
+    const char *slash = strrchr(info.dli_fname, '/');
+    int dir_len = slash ? (int)(slash - info.dli_fname) : 1;
+    const char *dir = slash ? info.dli_fname : ".";
+    if (snprintf(out, size, "%.*s/%s", dir_len, dir, REAL_LIBRARY) >= (int)size) {
+        set_error("pneusim shim: path too long: %s", info.dli_fname);
+        return -1;
+    }
+    return 0;
+}
+
+static void load(void)
+{
+    char path[PATH_MAX];
+    void *lib = load_python();
+    if (!lib && load_error[0])
+        return;
+    if (start_python(lib) != 0 || real_library_path(path, sizeof path) != 0)
+        return;
+    real_handle = dlopen(path, RTLD_NOW | RTLD_LOCAL);
+    if (!real_handle)
+        set_error("pneusim shim: cannot load %s: %s", path, dlerror());
+}
+
+static void *resolve(const char *name)
+{
+    pthread_once(&load_once, load);
+    if (!real_handle)
+        return NULL;
+    void *fn = dlsym(real_handle, name);
+    if (!fn)
+        set_error("pneusim shim: %s has no %s", REAL_LIBRARY, name);
+    return fn;
+}
+
+__attribute__((destructor)) static void unload(void)
+{
+    /* Mirror what the host would have done to the real library: unload it with us. */
+    if (real_handle)
+        dlclose(real_handle);
+    real_handle = NULL;
+}
+
+/* ---- FMI 2.0 API -------------------------------------------------------------- */
+
+const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
+const char *fmi2GetVersion(void) { return fmi2Version; }
+
+fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType,
+                              fmi2String fmuGUID, fmi2String fmuResourceLocation,
+                              const fmi2CallbackFunctions *functions, fmi2Boolean visible,
+                              fmi2Boolean loggingOn)
+{
+    fmi2InstantiateTYPE *fn = (fmi2InstantiateTYPE *)resolve("fmi2Instantiate");
+    if (fn)
+        return fn(instanceName, fmuType, fmuGUID, fmuResourceLocation, functions, visible,
+                  loggingOn);
+    if (functions && functions->logger)
+        functions->logger(functions->componentEnvironment, instanceName, fmi2Fatal,
+                          "logStatusFatal", "%s", load_error);
+    else
+        fprintf(stderr, "%s\n", load_error);
+    return NULL;
+}
+
+void fmi2FreeInstance(fmi2Component c)
+{
+    fmi2FreeInstanceTYPE *fn = (fmi2FreeInstanceTYPE *)resolve("fmi2FreeInstance");
+    if (fn)
+        fn(c);
+}
+
+/* Every other function returns fmi2Status: forward it, or fmi2Error if not loaded. */
+#define FORWARD(NAME, PARAMS, ARGS)                                                      \
+    fmi2Status NAME PARAMS                                                               \
+    {                                                                                    \
+        NAME##TYPE *fn = (NAME##TYPE *)resolve(#NAME);                                   \
+        return fn ? fn ARGS : fmi2Error;                                                 \
+    }
+
+typedef const fmi2ValueReference VRs[];
+
+FORWARD(fmi2SetDebugLogging,
+        (fmi2Component c, fmi2Boolean on, size_t n, const fmi2String cats[]), (c, on, n, cats))
+FORWARD(fmi2SetupExperiment,
+        (fmi2Component c, fmi2Boolean tolDef, fmi2Real tol, fmi2Real t0, fmi2Boolean stopDef,
+         fmi2Real t1),
+        (c, tolDef, tol, t0, stopDef, t1))
+FORWARD(fmi2EnterInitializationMode, (fmi2Component c), (c))
+FORWARD(fmi2ExitInitializationMode, (fmi2Component c), (c))
+FORWARD(fmi2Terminate, (fmi2Component c), (c))
+FORWARD(fmi2Reset, (fmi2Component c), (c))
+FORWARD(fmi2GetReal, (fmi2Component c, VRs vr, size_t n, fmi2Real v[]), (c, vr, n, v))
+FORWARD(fmi2GetInteger, (fmi2Component c, VRs vr, size_t n, fmi2Integer v[]), (c, vr, n, v))
+FORWARD(fmi2GetBoolean, (fmi2Component c, VRs vr, size_t n, fmi2Boolean v[]), (c, vr, n, v))
+FORWARD(fmi2GetString, (fmi2Component c, VRs vr, size_t n, fmi2String v[]), (c, vr, n, v))
+FORWARD(fmi2SetReal, (fmi2Component c, VRs vr, size_t n, const fmi2Real v[]), (c, vr, n, v))
+FORWARD(fmi2SetInteger, (fmi2Component c, VRs vr, size_t n, const fmi2Integer v[]),
+        (c, vr, n, v))
+FORWARD(fmi2SetBoolean, (fmi2Component c, VRs vr, size_t n, const fmi2Boolean v[]),
+        (c, vr, n, v))
+FORWARD(fmi2SetString, (fmi2Component c, VRs vr, size_t n, const fmi2String v[]),
+        (c, vr, n, v))
+FORWARD(fmi2GetFMUstate, (fmi2Component c, fmi2FMUstate *s), (c, s))
+FORWARD(fmi2SetFMUstate, (fmi2Component c, fmi2FMUstate s), (c, s))
+FORWARD(fmi2FreeFMUstate, (fmi2Component c, fmi2FMUstate *s), (c, s))
+FORWARD(fmi2SerializedFMUstateSize, (fmi2Component c, fmi2FMUstate s, size_t *size),
+        (c, s, size))
+FORWARD(fmi2SerializeFMUstate, (fmi2Component c, fmi2FMUstate s, fmi2Byte b[], size_t size),
+        (c, s, b, size))
+FORWARD(fmi2DeSerializeFMUstate,
+        (fmi2Component c, const fmi2Byte b[], size_t size, fmi2FMUstate *s), (c, b, size, s))
+FORWARD(fmi2GetDirectionalDerivative,
+        (fmi2Component c, VRs vu, size_t nu, VRs vk, size_t nk, const fmi2Real dk[],
+         fmi2Real dv[]),
+        (c, vu, nu, vk, nk, dk, dv))
+FORWARD(fmi2SetRealInputDerivatives,
+        (fmi2Component c, VRs vr, size_t n, const fmi2Integer order[], const fmi2Real v[]),
+        (c, vr, n, order, v))
+FORWARD(fmi2GetRealOutputDerivatives,
+        (fmi2Component c, VRs vr, size_t n, const fmi2Integer order[], fmi2Real v[]),
+        (c, vr, n, order, v))
+FORWARD(fmi2DoStep, (fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noPrior),
+        (c, t, h, noPrior))
+FORWARD(fmi2CancelStep, (fmi2Component c), (c))
+FORWARD(fmi2GetStatus, (fmi2Component c, const fmi2StatusKind s, fmi2Status *v), (c, s, v))
+FORWARD(fmi2GetRealStatus, (fmi2Component c, const fmi2StatusKind s, fmi2Real *v), (c, s, v))
+FORWARD(fmi2GetIntegerStatus, (fmi2Component c, const fmi2StatusKind s, fmi2Integer *v),
+        (c, s, v))
+FORWARD(fmi2GetBooleanStatus, (fmi2Component c, const fmi2StatusKind s, fmi2Boolean *v),
+        (c, s, v))
+FORWARD(fmi2GetStringStatus, (fmi2Component c, const fmi2StatusKind s, fmi2String *v),
+        (c, s, v))
