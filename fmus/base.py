@@ -1,0 +1,309 @@
+"""Runtime base of every unit FMU: variable declarations and the PythonFMU slave.
+
+A unit declares its FMI variables once, as a tuple of :class:`Variable` (name, type,
+causality, variability, initial, start, unit, description, min/max and, for outputs,
+the inputs they depend on at the same instant). The FMU build writes the
+modelDescription.xml from these declarations, and :class:`UnitSlave` serves them to the
+PythonFMU C++ loader through fast batched ``get_real``/``set_real`` (one ``getattr`` per
+value reference: the master calls these every step).
+
+A unit implements three hooks:
+
+- ``build()``: make the model objects from the parameter attributes (called once the
+  parameters are known: at exit from initialization, or lazily at the first get);
+- ``compute_outputs()``: set the output attributes from the state and current inputs;
+- ``advance(t, h)``: advance the state over ``[t, t + h]`` with the inputs held.
+
+Outputs are recomputed lazily, on the first get after a set or a step, so a feedthrough
+output always reflects the inputs set last. The whole instance (model objects included)
+is the FMU state: ``copy.deepcopy`` saves and restores it, ``pickle`` serializes it.
+"""
+from __future__ import annotations
+
+import copy
+import dataclasses
+import pickle
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+from pythonfmu import Fmi2Slave
+from pythonfmu.enums import Fmi2Status
+
+_DEFAULT_START = {"Real": 0.0, "Integer": 0, "Boolean": False, "String": ""}
+_CAST = {"Real": float, "Integer": int, "Boolean": bool, "String": str}
+# Attributes of a slave that are bookkeeping of the PythonFMU loader, not model state.
+_NOT_STATE = frozenset({"log_queue"})
+
+
+class UnitError(ValueError):
+    """A user error in a unit's parameters or files (one-line message)."""
+
+
+@dataclass(frozen=True)
+class Variable:
+    """Declaration of one FMI 2.0 scalar variable of a unit.
+
+    Attributes
+    ----------
+    name : str
+        FMI name (INTERFACES.md); may be structured, e.g. ``y[1]``.
+    type : str
+        ``Real``, ``Integer``, ``Boolean`` or ``String``.
+    causality, variability : str
+        FMI 2.0 causality and variability.
+    initial : str or None
+        FMI 2.0 initial (None for parameters and inputs, where it is implied).
+    start : Any
+        Start value (None where ``initial="calculated"``).
+    unit : str or None
+        SI unit of a Real (a name of ``fmus.build.UNIT_DEFINITIONS``), None if unitless.
+    description : str
+        One line.
+    min, max : float or None
+        Physical range, where there is one.
+    depends : tuple of str
+        For outputs: the inputs it depends on at the same instant (direct feedthrough).
+    attr : str
+        Python attribute holding the value (derived from ``name`` if empty).
+    """
+
+    name: str
+    type: str
+    causality: str
+    variability: str
+    initial: str | None
+    start: Any
+    unit: str | None
+    description: str
+    min: float | None = None
+    max: float | None = None
+    depends: tuple[str, ...] = ()
+    attr: str = ""
+
+    def __post_init__(self):
+        if not self.attr:
+            attr = self.name.replace("[", "_").replace("]", "").replace(".", "_")
+            object.__setattr__(self, "attr", attr)
+
+
+def parameter(name, start, unit, description, *, type="Real", min=None, max=None,
+              variability="fixed"):
+    """Declare a parameter (``initial`` exact, set before initialization ends)."""
+    return Variable(name, type, "parameter", variability, None, start, unit,
+                    description, min, max)
+
+
+def calculated_parameter(name, unit, description, *, type="Real", min=None, max=None):
+    """Declare a calculated parameter (computed from the parameters at initialization)."""
+    return Variable(name, type, "calculatedParameter", "fixed", "calculated", None, unit,
+                    description, min, max)
+
+
+def input_(name, unit, description, *, start=None, type="Real", min=None, max=None):
+    """Declare an input; its start is the value used while nobody sets it."""
+    variability = "continuous" if type == "Real" else "discrete"
+    start = _DEFAULT_START[type] if start is None else start
+    return Variable(name, type, "input", variability, None, start, unit, description,
+                    min, max)
+
+
+def output(name, unit, description, *, depends=(), start=None, type="Real", min=None,
+           max=None):
+    """Declare an output.
+
+    ``start`` given: ``initial="exact"`` (the value at the start time is that start,
+    whatever the parameters). ``start`` None: ``initial="calculated"`` (it depends on the
+    parameters, or feeds through inputs). ``depends`` names the inputs with direct
+    feedthrough.
+    """
+    variability = "continuous" if type == "Real" else "discrete"
+    initial = "calculated" if start is None else "exact"
+    return Variable(name, type, "output", variability, initial, start, unit, description,
+                    min, max, tuple(depends))
+
+
+def parameters_of(params_cls, meta, exclude=()):
+    """Declare a model dataclass's fields as parameters, defaults from the dataclass.
+
+    The dataclass is the one place of the defaults (docs/architecture.md); ``meta`` adds
+    what FMI needs. A field without metadata is a bug of the unit, caught at import.
+
+    Parameters
+    ----------
+    params_cls : dataclass type
+        E.g. ``models.tyre.TyreParams``.
+    meta : dict
+        ``field -> (unit, description)`` or ``(unit, description, {"min": .., ...})``;
+        the options dict may give ``type`` (``Integer``/``String``/``Boolean``).
+    exclude : iterable of str
+        Fields this unit does not use (not exposed).
+    """
+    fields = [f for f in dataclasses.fields(params_cls) if f.name not in set(exclude)]
+    missing = {f.name for f in fields} ^ set(meta)
+    if missing:
+        raise TypeError(f"{params_cls.__name__}: fields and FMU metadata differ in "
+                        f"{sorted(missing)}")
+    out = []
+    for f in fields:
+        unit, description, *rest = meta[f.name]
+        opts = dict(rest[0]) if rest else {}
+        type_ = opts.pop("type", "Real")
+        start = _CAST[type_](f.default)
+        out.append(parameter(f.name, start, unit, description, type=type_, **opts))
+    return tuple(out)
+
+
+def params_from(slave, params_cls, exclude=()):
+    """Make ``params_cls`` from the slave's parameter attributes of the same names.
+
+    A ``ValueError`` of the dataclass validation becomes a :class:`UnitError` naming the
+    instance, so the user gets one line.
+    """
+    names = [f.name for f in dataclasses.fields(params_cls) if f.name not in exclude]
+    try:
+        return params_cls(**{n: getattr(slave, n) for n in names})
+    except (TypeError, ValueError) as e:
+        raise UnitError(f"{slave.instance_name}: {e}") from None
+
+
+class UnitSlave(Fmi2Slave):
+    """PythonFMU slave serving declared variables; subclass per unit.
+
+    Class attributes
+    ----------------
+    VARIABLES : tuple of Variable
+        The unit's interface, in value-reference order.
+    DESCRIPTION : str
+        The FMU's description.
+    DEFAULT_EXPERIMENT : tuple
+        ``(start, stop, step)`` in s.
+    """
+
+    VARIABLES: ClassVar[tuple[Variable, ...]] = ()
+    DESCRIPTION: ClassVar[str] = ""
+    DEFAULT_EXPERIMENT: ClassVar[tuple[float, float, float]] = (0.0, 10.0, 1e-3)
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.description = self.DESCRIPTION
+        for v in self.VARIABLES:
+            setattr(self, v.attr, _DEFAULT_START[v.type] if v.start is None else v.start)
+        self.time = 0.0
+        self._built = False    # model objects made from the current parameters
+        self._dirty = True     # outputs need recomputing from state and inputs
+
+    # -- hooks ------------------------------------------------------------------------
+    def build(self):
+        """Make the model objects from the parameter attributes."""
+
+    def compute_outputs(self):
+        """Set the output attributes from the state and the current inputs."""
+
+    def advance(self, t, h):
+        """Advance the state from ``t`` to ``t + h`` s with the inputs held."""
+
+    # -- lookup tables, once per class ----------------------------------------------
+    @classmethod
+    def _tables(cls):
+        tables = cls.__dict__.get("_TABLES")
+        if tables is None:
+            get = {t: {} for t in _CAST}
+            put = {t: {} for t in _CAST}
+            params = set()
+            for vr, v in enumerate(cls.VARIABLES):
+                get[v.type][vr] = v.attr
+                if v.causality in ("parameter", "input"):
+                    put[v.type][vr] = v.attr
+                if v.causality == "parameter":
+                    params.add(vr)
+            tables = cls._TABLES = (get, put, frozenset(params))
+        return tables
+
+    def _sync(self):
+        if not self._built:
+            self.build()
+            self._built, self._dirty = True, True
+        if self._dirty:
+            self.compute_outputs()
+            self._dirty = False
+
+    def _get(self, type_, vrs):
+        self._sync()
+        attrs, cast = self._tables()[0][type_], _CAST[type_]
+        try:
+            return [cast(getattr(self, attrs[vr])) for vr in vrs]
+        except KeyError as e:
+            raise TypeError(f"{self.instance_name}: no {type_} variable with "
+                            f"valueReference {e.args[0]}") from None
+
+    def _set(self, type_, vrs, values):
+        _, put, params = self._tables()
+        attrs, cast = put[type_], _CAST[type_]
+        for vr, value in zip(vrs, values):
+            try:
+                setattr(self, attrs[vr], cast(value))
+            except KeyError:
+                raise TypeError(f"{self.instance_name}: valueReference {vr} is no "
+                                f"settable {type_} variable") from None
+            if vr in params:
+                self._built = False
+        self._dirty = True
+
+    def get_real(self, vrs):
+        return self._get("Real", vrs)
+
+    def get_integer(self, vrs):
+        return self._get("Integer", vrs)
+
+    def get_boolean(self, vrs):
+        return self._get("Boolean", vrs)
+
+    def get_string(self, vrs):
+        return self._get("String", vrs)
+
+    def set_real(self, vrs, values):
+        self._set("Real", vrs, values)
+
+    def set_integer(self, vrs, values):
+        self._set("Integer", vrs, values)
+
+    def set_boolean(self, vrs, values):
+        self._set("Boolean", vrs, values)
+
+    def set_string(self, vrs, values):
+        self._set("String", vrs, values)
+
+    # -- FMI life cycle ---------------------------------------------------------------
+    def setup_experiment(self, start_time, stop_time=None, tolerance=None):
+        self.time = float(start_time)
+
+    def exit_initialization_mode(self):
+        try:
+            self._sync()
+        except UnitError as e:
+            self.log(str(e), Fmi2Status.error)
+            raise
+
+    def do_step(self, current_time, step_size):
+        self._sync()
+        self.advance(current_time, step_size)
+        self.time = current_time + step_size
+        self._dirty = True
+        return True
+
+    # -- whole-instance FMU state -----------------------------------------------------
+    def _get_fmu_state(self):
+        return copy.deepcopy({k: v for k, v in self.__dict__.items()
+                              if k not in _NOT_STATE})
+
+    def _set_fmu_state(self, state):
+        # Copy again: the master may restore the same saved state more than once.
+        self.__dict__.update(copy.deepcopy(state))
+
+    @staticmethod
+    def _fmu_state_to_bytes(state):
+        return pickle.dumps(state, protocol=4)
+
+    @staticmethod
+    def _fmu_state_from_bytes(data):
+        return pickle.loads(data)

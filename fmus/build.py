@@ -1,0 +1,227 @@
+"""Build time: the reproducible build of every unit FMU.
+
+Each FMU bundles ``models/`` and the ``fmus`` runtime modules under a package
+``pneusim_<hash>`` (hash: first 10 hex of a sha256 over the bundled sources, sorted by
+path), with the ``from models``/``from fmus`` import lines rewritten to it, and an entry
+module ``pneusim_<hash>_<unit>`` for the PythonFMU loader. All PythonFMU FMUs of a
+process share one interpreter and ``sys.modules``, so no FMU of ours ever puts a
+top-level ``models`` or ``fmus`` there, and two builds of different sources never mix.
+
+Same sources, same bytes: the modelDescription.xml is written from the declarations
+(``fmus.modeldescription``), the GUID is a uuid5 of the sources hash, the unit name and
+the description, and the zip has sorted entries with fixed timestamps.
+
+Usage: ``python -m fmus.build --out DIR`` or :func:`build_all`.
+"""
+from __future__ import annotations
+
+import argparse
+import hashlib
+import importlib
+import re
+import sys
+import uuid
+import zipfile
+from pathlib import Path
+
+import pythonfmu
+
+from .modeldescription import model_description
+
+ROOT = Path(__file__).resolve().parent.parent
+PYTHONFMU_DIR = Path(pythonfmu.__file__).resolve().parent
+
+#: FMU name -> runtime module of ``fmus`` holding the class of that name.
+UNITS = {
+    "Road": "road",
+    "Manoeuvre": "manoeuvre",
+    "Table": "table",
+    "Tyre": "tyre",
+    "QuarterCar": "quarter_car",
+    "HalfCarRoll": "half_car",
+    "LqrQuarterCar": "lqr_quarter_car",
+    "LqrHalfCar": "lqr_half_car",
+    "PressureController": "pressure_controller",
+    "PneumaticActuator": "pneumatic_actuator",
+    "Reservoir": "reservoir",
+}
+#: Runtime modules of ``fmus`` bundled besides the units'.
+RUNTIME = ("__init__", "base")
+#: Default platform binaries: PythonFMU's C++ loader. ``fmus/shim`` may replace one.
+DEFAULT_BINARIES = {
+    "linux64": PYTHONFMU_DIR / "resources/binaries/linux64/libpythonfmu-export.so",
+    "win64": PYTHONFMU_DIR / "resources/binaries/win64/pythonfmu-export.dll",
+}
+REQUIREMENTS = b"numpy>=1.24\nscipy>=1.10\n"
+_GUID_NAMESPACE = uuid.UUID("6f1d7c0e-3b52-4a8e-9a57-0d6c2f1e8b41")
+_ZIP_TIME = (1980, 1, 1, 0, 0, 0)
+_FROM = re.compile(r"^(\s*)from (models|fmus)([.\s])", re.M)
+_IMPORT = re.compile(r"^(\s*)import (models|fmus)\b(.*)$", re.M)
+
+
+class BuildError(RuntimeError):
+    """The sources cannot be bundled (one-line message)."""
+
+
+def bundled_sources():
+    """Return ``{relative path: bytes}`` of the sources every FMU bundles, sorted."""
+    files = {p.relative_to(ROOT).as_posix(): p.read_bytes()
+             for p in sorted((ROOT / "models").rglob("*.py"))
+             if "__pycache__" not in p.parts}
+    for mod in RUNTIME + tuple(sorted(set(UNITS.values()))):
+        path = ROOT / "fmus" / f"{mod}.py"
+        if path.exists():  # a missing unit module fails when that unit is built
+            files[f"fmus/{mod}.py"] = path.read_bytes()
+    return dict(sorted(files.items()))
+
+
+def sources_hash(files):
+    """First 10 hex of a sha256 over ``{path: bytes}``, by sorted path."""
+    h = hashlib.sha256()
+    for path in sorted(files):
+        data = files[path]
+        h.update(path.encode() + b"\0" + str(len(data)).encode() + b"\0" + data)
+    return h.hexdigest()[:10]
+
+
+def rewrite_imports(text, package, path="<source>"):
+    """Point the ``from models``/``from fmus`` lines of ``text`` at ``package``."""
+    text = _FROM.sub(lambda m: f"{m[1]}from {package}.{m[2]}{m[3]}", text)
+
+    def _import(m):
+        if " as " not in m[3]:
+            raise BuildError(f"{path}: write 'import {m[2]}...' as 'from {m[2]} import ...'"
+                             f" or with 'as', so the bundle can rename the package")
+        return f"{m[1]}import {package}.{m[2]}{m[3]}"
+    return _IMPORT.sub(_import, text)
+
+
+def bundle(files, package):
+    """Return the ``resources/`` entries of the bundle ``package`` (``{arcname: bytes}``)."""
+    out = {f"resources/{package}/__init__.py":
+           b'"""pneusim models and FMU runtime, bundled by fmus.build (generated)."""\n'}
+    for path, data in files.items():
+        text = data.decode("utf-8")
+        if path.startswith("fmus/"):
+            text = rewrite_imports(text, package, path)
+        elif _IMPORT.search(text) or _FROM.search(text):
+            raise BuildError(f"{path}: models/ must import its siblings relatively")
+        out[f"resources/{package}/{path}"] = text.encode("utf-8")
+    for p in sorted(PYTHONFMU_DIR.glob("*.py")):
+        out[f"resources/pythonfmu/{p.name}"] = p.read_bytes()
+    out["resources/requirements.txt"] = REQUIREMENTS
+    return out
+
+
+def entry_module(package, module, cls_name):
+    """Source of the entry module: the loader finds ``class <Name>(Fmi2Slave):``.
+
+    PythonFMU 0.7.0's loader re-executes this file at every fmi2Instantiate (globals:
+    this module's dict) and then releases a reference to the module dict that it never
+    owned. A module without functions has few references to its dict, so the second
+    instance in a process would find a freed dict. Taking one reference per execution
+    balances the loader's release.
+    """
+    return (f'"""Entry of the {cls_name} FMU for the PythonFMU loader (generated)."""\n'
+            "import ctypes as _ctypes\n\n"
+            f"from {package}.fmus.{module} import {cls_name} as Fmi2Slave\n\n"
+            "# Balance the loader's release of this dict (see fmus/build.py).\n"
+            "_ctypes.pythonapi.Py_IncRef(_ctypes.py_object(globals()))\n\n\n"
+            f"class {cls_name}(Fmi2Slave):\n"
+            f'    """The unit {cls_name} of {package}."""\n').encode("utf-8")
+
+
+def pack_fmu(dest, model_identifier, entries, binaries=None):
+    """Write an FMU zip with sorted entries and fixed timestamps.
+
+    Parameters
+    ----------
+    dest : Path
+        The ``.fmu`` to write.
+    model_identifier : str
+        Names the binaries ``binaries/<platform>/<model_identifier>.<ext>``.
+    entries : dict
+        ``{arcname: bytes}``: modelDescription.xml and resources.
+    binaries : dict, optional
+        ``{platform: path}`` of the FMI binaries; default :data:`DEFAULT_BINARIES`
+        (drop a different loader in here, e.g. a C shim).
+    """
+    entries = dict(entries)
+    for platform, path in (DEFAULT_BINARIES if binaries is None else binaries).items():
+        path = Path(path)
+        entries[f"binaries/{platform}/{model_identifier}{path.suffix}"] = path.read_bytes()
+    dest = Path(dest)
+    tmp = dest.with_suffix(".fmu.tmp")
+    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
+        for name in sorted(entries):
+            info = zipfile.ZipInfo(name, date_time=_ZIP_TIME)
+            info.compress_type = zipfile.ZIP_DEFLATED
+            info.external_attr = (0o755 if name.startswith("binaries/") else 0o644) << 16
+            info.create_system = 3
+            zf.writestr(info, entries[name])
+    tmp.replace(dest)
+    return dest
+
+
+def unit_class(name):
+    """The runtime class of unit ``name`` (imported from the source tree)."""
+    module = importlib.import_module(f"fmus.{UNITS[name]}")
+    return getattr(module, name)
+
+
+def build_unit(name, out_dir, files, package, binaries=None):
+    """Build the FMU of unit ``name`` into ``out_dir``; return its path."""
+    if f"fmus/{UNITS[name]}.py" not in files:
+        raise BuildError(f"fmus/{UNITS[name]}.py is missing (unit {name})")
+    cls = unit_class(name)
+    h = package.split("_", 1)[1]
+    probe = model_description(cls, name, guid="{}")
+    guid = "{%s}" % uuid.uuid5(_GUID_NAMESPACE, f"{h}:{name}:" +
+                               hashlib.sha256(probe).hexdigest())
+    entries = bundle(files, package)
+    entry = f"{package}_{UNITS[name]}"
+    entries[f"resources/{entry}.py"] = entry_module(package, UNITS[name], name)
+    entries["resources/slavemodule.txt"] = entry.encode()
+    entries["modelDescription.xml"] = model_description(cls, name, guid)
+    return pack_fmu(Path(out_dir) / f"{name}.fmu", name, entries, binaries)
+
+
+def build_all(out_dir="build/fmus", units=None, binaries=None):
+    """Build the FMUs of ``units`` (default: all of :data:`UNITS`) into ``out_dir``.
+
+    Returns
+    -------
+    list of Path
+        The FMUs written, in the order of :data:`UNITS`.
+    """
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    if str(ROOT) not in sys.path:
+        sys.path.insert(0, str(ROOT))
+    files = bundled_sources()
+    package = f"pneusim_{sources_hash(files)}"
+    names = list(UNITS) if units is None else list(units)
+    unknown = [n for n in names if n not in UNITS]
+    if unknown:
+        raise BuildError(f"unknown unit(s) {unknown}; known: {', '.join(UNITS)}")
+    return [build_unit(n, out_dir, files, package, binaries) for n in names]
+
+
+def main(argv=None):
+    """Command line: ``python -m fmus.build [--out DIR] [UNIT ...]``."""
+    ap = argparse.ArgumentParser(prog="python -m fmus.build", description=__doc__.split("\n")[0])
+    ap.add_argument("--out", default="build/fmus", help="output directory (build/fmus)")
+    ap.add_argument("units", nargs="*", help="units to build (default: all)")
+    args = ap.parse_args(argv)
+    try:
+        paths = build_all(args.out, args.units or None)
+    except BuildError as e:
+        print(f"fmus.build: {e}", file=sys.stderr)
+        return 2
+    for p in paths:
+        print(p)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
