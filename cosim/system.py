@@ -64,6 +64,9 @@ class Component:
     connectors: dict[str, Connector] = field(default_factory=dict)
     parameters: dict[str, object] = field(default_factory=dict)
     rate: Fraction = Fraction(1)
+    #: units of parameter values given with one (SSV ``unit``); the system check
+    #: converts such values into the FMU variable's unit and drops the entry
+    parameter_units: dict[str, str] = field(default_factory=dict)
 
 
 @dataclass

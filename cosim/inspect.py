@@ -1,0 +1,229 @@
+"""Check a system against its FMUs before it runs: `resolve` and the `CheckReport`.
+
+Every connection is checked (components and variables exist, an output feeds an input,
+types agree, units are compatible, one source per input) and *resolved* into a
+:class:`~cosim.system.ResolvedConnection` carrying ``end = factor * start + offset``:
+the unit conversion from the start unit to the end unit, then the SSP
+LinearTransformation (SSP 1.0: "performed in addition to any unit conversions";
+``suppressUnitConversion`` leaves only the transformation). The engine calls
+:func:`resolve` before every run, so this is the one place conversions are decided.
+The text reports of ``cosim info`` and ``cosim check`` are in :mod:`cosim.report`.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from . import modeldesc, units
+from .errors import CosimError, FmuLoadError, IncompatibleConnectionError, SystemDescriptionError
+from .system import Component, Connection, ResolvedConnection, System
+
+ALGORITHMS = ("gauss-seidel", "jacobi")
+
+
+@dataclass
+class CheckReport:
+    """The result of :func:`resolve`.
+
+    ``connections`` are resolved in the system's order; ``rows`` hold one tuple per
+    connection, ``(connection, causalities, type, units, applied)``, for printing;
+    ``models`` maps each component whose FMU could be read to its ModelDescription.
+    """
+
+    system: System
+    algorithm: str
+    connections: list[ResolvedConnection] = field(default_factory=list)
+    errors: list[str] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)
+    rows: list[tuple[str, str, str, str, str]] = field(default_factory=list)
+    models: dict[str, modeldesc.ModelDescription] = field(default_factory=dict)
+    _exceptions: list[CosimError] = field(default_factory=list, repr=False)
+
+    @property
+    def ok(self) -> bool:
+        return not self.errors
+
+    def error(self, exc: CosimError) -> None:
+        self._exceptions.append(exc)
+        self.errors.append(str(exc))
+
+    def raise_if_errors(self) -> None:
+        """Raise the first error found (a CosimError subclass), if any."""
+        if self._exceptions:
+            raise self._exceptions[0]
+
+
+def resolve(system: System, algorithm: str = "gauss-seidel") -> CheckReport:
+    """Check ``system`` against its FMUs and resolve every connection.
+
+    Parameters
+    ----------
+    system : System
+        As read by :func:`cosim.ssp.read` or built in code.
+    algorithm : {"gauss-seidel", "jacobi"}
+        Recorded in the report (the capability summary of ``cosim check`` depends on it).
+
+    Returns
+    -------
+    CheckReport
+        Never raises for a user error: call ``report.raise_if_errors()``. Parameter
+        values given with a unit are converted in place into the FMU variable's unit.
+    """
+    if algorithm not in ALGORITHMS:
+        raise SystemDescriptionError(f"unknown algorithm {algorithm!r}; use one of {', '.join(ALGORITHMS)}")
+    report = CheckReport(system, algorithm)
+    for comp in system.components.values():
+        md = _load(comp, system, report)
+        if md is not None:
+            report.models[comp.name] = md
+            _check_connectors(comp, md, report)
+            _check_parameters(comp, md, system, report)
+    sources: dict[tuple[str, str], Connection] = {}
+    for conn in system.connections:
+        try:
+            resolved, row = _resolve_one(conn, system, report.models)
+        except CosimError as exc:
+            report.error(exc)
+            continue
+        if conn.end in sources:
+            report.error(IncompatibleConnectionError(
+                f"{'.'.join(conn.end)} has two sources, {sources[conn.end]} and {conn}; "
+                "remove one (an input takes one connection)"))
+            continue
+        sources[conn.end] = conn
+        report.connections.append(resolved)
+        report.rows.append(row)
+    _warn_unconnected(system, report, sources)
+    return report
+
+
+# -- components ---------------------------------------------------------------------
+
+def _load(comp: Component, system: System, report: CheckReport):
+    path = comp.path if comp.path is not None else Path(comp.source)
+    if not path.is_file():
+        where = f"component {comp.name!r}" + (f" in {system.source_file}" if system.source_file else "")
+        if "build/fmus" in path.as_posix():
+            msg = f"{where}: FMU {comp.source} not found: run `cosim build` first"
+        else:
+            msg = f"{where}: FMU {comp.source} not found ({path}); fix its source"
+        report.error(FmuLoadError(msg))
+        return None
+    try:
+        return modeldesc.read(path)
+    except CosimError as exc:
+        report.error(FmuLoadError(f"component {comp.name!r}: {exc}"))
+        return None
+
+
+def _check_connectors(comp: Component, md, report: CheckReport) -> None:
+    """SSD connectors must name FMU variables of the same causality and type."""
+    for c in comp.connectors.values():
+        where = f"connector {comp.name}.{c.name}"
+        var = md.variables.get(c.name)
+        if var is None:
+            report.error(SystemDescriptionError(
+                f"{where}: FMU {md.path.name} has no variable {c.name!r}"))
+        elif c.kind in ("input", "output", "parameter", "calculatedParameter") and c.kind != var.causality:
+            report.error(IncompatibleConnectionError(
+                f"{where}: kind {c.kind!r} but the FMU variable's causality is {var.causality!r}"))
+        elif c.type is not None and c.type != var.type:
+            report.error(IncompatibleConnectionError(
+                f"{where}: type {c.type} but the FMU variable is {var.type}"))
+        elif c.unit and var.unit and c.unit != var.unit:
+            report.error(IncompatibleConnectionError(
+                f"{where}: unit {c.unit!r} but the FMU variable's unit is {var.unit!r}; "
+                "make them equal or drop the connector's unit"))
+
+
+def _check_parameters(comp: Component, md, system: System, report: CheckReport) -> None:
+    for name in list(comp.parameters):
+        var = md.variables.get(name)
+        if var is None:
+            report.warnings.append(
+                f"parameter {comp.name}.{name}: FMU {md.path.name} has no such variable; ignored")
+            continue
+        unit = comp.parameter_units.get(name)
+        if unit and var.type == "Real":
+            try:
+                f, o = units.conversion(unit, units.lookup(unit, system.units, md.units),
+                                        var.unit, units.lookup(var.unit, system.units, md.units),
+                                        f"parameter {comp.name}.{name}")
+            except CosimError as exc:
+                report.error(exc)
+                continue
+            comp.parameters[name] = f * float(comp.parameters[name]) + o
+            del comp.parameter_units[name]
+
+
+# -- connections --------------------------------------------------------------------
+
+def _endpoint(end: tuple[str, str], conn: Connection, system: System, models: dict):
+    comp_name, var_name = end
+    if not comp_name:
+        raise SystemDescriptionError(
+            f"connection {conn}: connections to the system's own connectors are not supported")
+    comp = system.components.get(comp_name)
+    if comp is None:
+        raise SystemDescriptionError(f"connection {conn}: unknown component {comp_name!r}")
+    md = models.get(comp_name)
+    if md is None:
+        raise FmuLoadError(f"connection {conn}: FMU of component {comp_name!r} could not be read")
+    var = md.variables.get(var_name)
+    if var is None:
+        raise SystemDescriptionError(
+            f"connection {conn}: component {comp_name!r} ({md.path.name}) has no variable {var_name!r}")
+    declared = comp.connectors.get(var_name)
+    unit = var.unit or (declared.unit if declared is not None else None)
+    return var, unit, md
+
+
+def _resolve_one(conn: Connection, system: System, models: dict):
+    (a, a_unit, a_md), (b, b_unit, b_md) = (_endpoint(e, conn, system, models)
+                                            for e in (conn.start, conn.end))
+    if a.causality != "output" or b.causality != "input":
+        raise IncompatibleConnectionError(
+            f"connection {conn}: {_side(conn.start, a)} to {_side(conn.end, b)}; "
+            "connect an output (start) to an input (end)")
+    if a.type != b.type:
+        raise IncompatibleConnectionError(
+            f"connection {conn}: type mismatch, {a.type} to {b.type}")
+    causalities = f"{a.causality} -> {b.causality}"
+    unit_text = f"{a_unit or '-'} -> {b_unit or '-'}"
+    if a.type != "Real":
+        if conn.transformation is not None:
+            raise IncompatibleConnectionError(
+                f"connection {conn}: a LinearTransformation needs Real variables, not {a.type}")
+        return (ResolvedConnection(conn.start, conn.end, a.type),
+                (str(conn), causalities, a.type, unit_text, "none"))
+    notes, factor, offset = [], 1.0, 0.0
+    if not conn.suppress_unit_conversion:
+        factor, offset = units.conversion(
+            a_unit, units.lookup(a_unit, system.units, a_md.units),
+            b_unit, units.lookup(b_unit, system.units, b_md.units), f"connection {conn}")
+        notes.append(units.describe(factor, offset, a_unit, b_unit))
+    elif a_unit != b_unit:
+        notes.append("unit conversion suppressed")
+    if conn.transformation is not None:
+        lt = conn.transformation
+        # units first, then the transformation: end = k (f x + o) + c
+        factor, offset = lt.factor * factor, lt.factor * offset + lt.offset
+        notes.append(f"LinearTransformation x {lt.factor:.10g} {lt.offset:+.10g}")
+    note = "; ".join(n for n in notes if n) or "none"
+    resolved = ResolvedConnection(conn.start, conn.end, "Real", factor, offset,
+                                  "" if note == "none" else note)
+    return resolved, (str(conn), causalities, "Real", unit_text, note)
+
+
+def _side(end: tuple[str, str], var) -> str:
+    return f"{'.'.join(end)} is {'an' if var.causality[0] in 'aeiou' else 'a'} {var.causality}"
+
+
+def _warn_unconnected(system: System, report: CheckReport, sources: dict) -> None:
+    for name, md in report.models.items():
+        params = system.components[name].parameters
+        for var in md.by_causality("input"):
+            if (name, var.name) not in sources and var.name not in params:
+                report.warnings.append(
+                    f"input {name}.{var.name} is not connected and not set by a parameter "
+                    f"binding; its start value {var.start} is used")
