@@ -1,0 +1,211 @@
+"""Write a :class:`~cosim.system.System` as SSP 1.0: an .ssd file or an .ssp archive.
+
+The output is plain SSP 1.0 and is validated against the XSD before it is written.
+Steps go into optional annotations that other tools may ignore: this project's
+(``org.pneusim.cosim``, see :mod:`cosim.ssp`) and the Open Simulation Platform's
+(``com.opensimulationplatform``: base step and per-component step-size hints), so that
+libcosim runs the same multi-rate schedule. An .ssp holds the FMUs as
+``resources/<name>.fmu`` and ``SystemStructure.ssd`` pointing at them.
+"""
+from __future__ import annotations
+
+import os
+import tempfile
+import zipfile
+from fractions import Fraction
+from pathlib import Path
+
+from lxml import etree
+
+from .errors import SystemDescriptionError
+from .ssp import NS, OSP_NS, OSP_TYPE, PC_NS, PC_TYPE, SSD_IN_SSP, validate
+from .system import Component, Connector, System
+
+_BASE = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
+
+
+def write(system: System, path: str | Path) -> Path:
+    """Write ``system`` to ``path``: ``.ssd`` (sources relative to it) or ``.ssp``."""
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix not in (".ssd", ".ssp"):
+        raise SystemDescriptionError(f"{path}: write a .ssd or a .ssp file")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if suffix == ".ssd":
+        sources = {c.name: _relative(c, path.parent) for c in system.components.values()}
+        _atomic_write(path, to_bytes(system, sources))
+        return path
+    resources = _resources(system)
+    sources = {name: arc for name, (arc, _) in resources.items()}
+    tmp = path.with_name(f".{path.name}.tmp")
+    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
+        zf.writestr(SSD_IN_SSP, to_bytes(system, sources))
+        for arc, fmu in {arc: fmu for arc, fmu in resources.values()}.items():
+            zf.write(fmu, arc)
+    os.replace(tmp, path)
+    return path
+
+
+def to_bytes(system: System, sources: dict[str, str]) -> bytes:
+    """The SSD document of ``system`` with component ``sources`` (validated)."""
+    root = _root(system, sources)
+    validate(root, "SystemStructureDescription.xsd", f"<written {system.name}>")
+    return etree.tostring(root, xml_declaration=True, encoding="UTF-8", pretty_print=True)
+
+
+def _relative(comp: Component, directory: Path) -> str:
+    if comp.path is None:
+        return comp.source
+    return Path(os.path.relpath(comp.path.resolve(), directory.resolve())).as_posix()
+
+
+def _resources(system: System) -> dict[str, tuple[str, Path]]:
+    """component -> (archive name, FMU file); one copy per distinct FMU file."""
+    by_file: dict[Path, str] = {}
+    result = {}
+    for comp in system.components.values():
+        fmu = (comp.path or Path(comp.source)).resolve()
+        if not fmu.is_file():
+            raise SystemDescriptionError(f"component {comp.name!r}: FMU {fmu} not found; cannot pack it")
+        if fmu not in by_file:
+            arc, n = f"resources/{fmu.name}", 1
+            while arc in by_file.values():
+                n += 1
+                arc = f"resources/{fmu.stem}_{n}{fmu.suffix}"
+            by_file[fmu] = arc
+        result[comp.name] = (by_file[fmu], fmu)
+    return result
+
+
+def _atomic_write(path: Path, data: bytes) -> None:
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
+    with os.fdopen(fd, "wb") as f:
+        f.write(data)
+    os.replace(tmp, path)
+
+
+def _e(parent, tag: str, **attrs):
+    prefix, _, local = tag.partition(":")
+    el = etree.SubElement(parent, f"{{{NS[prefix]}}}{local}")
+    for k, v in attrs.items():
+        if v is not None:
+            el.set(k, str(v))
+    return el
+
+
+def _root(system: System, sources: dict[str, str]):
+    nsmap = {k: NS[k] for k in ("ssd", "ssc", "ssv")}
+    root = etree.Element(f"{{{NS['ssd']}}}SystemStructureDescription", nsmap=nsmap)
+    root.set("version", "1.0")
+    root.set("name", system.name)
+    if system.description:
+        root.set("description", system.description)
+    sys_el = _e(root, "ssd:System", name=system.name)
+    elements = _e(sys_el, "ssd:Elements")
+    base = _osp_base(system)
+    for comp in system.components.values():
+        _component(elements, comp, sources[comp.name], system, base)
+    if not len(elements):
+        sys_el.remove(elements)
+    if system.connections:
+        conns = _e(sys_el, "ssd:Connections")
+        for c in system.connections:
+            _connection(conns, c)
+    if system.units:
+        units = _e(root, "ssd:Units")
+        for u in system.units.values():
+            unit = _e(units, "ssc:Unit", name=u.name)
+            attrs = {b: e for b, e in zip(_BASE, u.exponents) if e}
+            if u.factor != 1.0:
+                attrs["factor"] = repr(float(u.factor))
+            if u.offset != 0.0:
+                attrs["offset"] = repr(float(u.offset))
+            _e(unit, "ssc:BaseUnit", **attrs)
+    _default_experiment(root, system, base)
+    return root
+
+
+def _osp_base(system: System) -> float | None:
+    """libcosim's base step: the fastest component's step (all others are multiples)."""
+    if not system.step:
+        return None
+    rates = [c.rate for c in system.components.values()] or [Fraction(1)]
+    return system.step * float(min(rates))
+
+
+def _default_experiment(root, system: System, base: float | None) -> None:
+    if system.start_time == 0.0 and system.stop_time is None and not system.step:
+        return
+    de = _e(root, "ssd:DefaultExperiment", startTime=repr(float(system.start_time)),
+            stopTime=None if system.stop_time is None else repr(float(system.stop_time)))
+    if system.step:
+        anns = _e(de, "ssd:Annotations")
+        ours = _e(anns, "ssc:Annotation", type=PC_TYPE)
+        etree.SubElement(ours, f"{{{PC_NS}}}Experiment", nsmap={"pc": PC_NS}).set(
+            "stepSize", repr(float(system.step)))
+        osp = _e(anns, "ssc:Annotation", type=OSP_TYPE)
+        alg = etree.SubElement(osp, f"{{{OSP_NS}}}Algorithm", nsmap={"osp": OSP_NS})
+        _e(alg, "osp:FixedStepAlgorithm", baseStepSize=repr(base))
+
+
+def _component(parent, comp: Component, source: str, system: System, base) -> None:
+    el = _e(parent, "ssd:Component", name=comp.name, type="application/x-fmu-sharedlibrary",
+            source=source)
+    connectors = _connectors(comp, system)
+    if connectors:
+        cs = _e(el, "ssd:Connectors")
+        for c in connectors:
+            cel = _e(cs, "ssd:Connector", name=c.name, kind=c.kind)
+            if c.type is not None:
+                _e(cel, f"ssc:{c.type}", unit=c.unit if c.type == "Real" else None)
+    if comp.parameters:
+        _parameters(_e(_e(el, "ssd:ParameterBindings"), "ssd:ParameterBinding"), comp)
+    if comp.rate != 1:
+        anns = _e(el, "ssd:Annotations")
+        ours = _e(anns, "ssc:Annotation", type=PC_TYPE)
+        etree.SubElement(ours, f"{{{PC_NS}}}Component", nsmap={"pc": PC_NS}).set("rate", str(comp.rate))
+    if base is not None and any(c.rate != 1 for c in system.components.values()):
+        anns = el.find("ssd:Annotations", NS)
+        anns = _e(el, "ssd:Annotations") if anns is None else anns
+        osp = _e(anns, "ssc:Annotation", type=OSP_TYPE)
+        etree.SubElement(osp, f"{{{OSP_NS}}}StepSizeHint", nsmap={"osp": OSP_NS}).set(
+            "value", repr(system.step * float(comp.rate)))
+
+
+def _connectors(comp: Component, system: System) -> list[Connector]:
+    """Declared connectors plus one for every connection end (SSP requires them)."""
+    result = dict(comp.connectors)
+    for conn in system.connections:
+        for (el, name), kind in ((conn.start, "output"), (conn.end, "input")):
+            if el == comp.name and name not in result:
+                result[name] = Connector(name, kind)
+    return list(result.values())
+
+
+def _parameters(binding, comp: Component) -> None:
+    values = _e(binding, "ssd:ParameterValues")
+    pset = _e(values, "ssv:ParameterSet", version="1.0", name=comp.name)
+    params = _e(pset, "ssv:Parameters")
+    for name, value in comp.parameters.items():
+        p = _e(params, "ssv:Parameter", name=name)
+        if isinstance(value, bool):
+            _e(p, "ssv:Boolean", value="true" if value else "false")
+        elif isinstance(value, int):
+            _e(p, "ssv:Integer", value=value)
+        elif isinstance(value, float):
+            _e(p, "ssv:Real", value=repr(value), unit=comp.parameter_units.get(name))
+        elif isinstance(value, str):
+            _e(p, "ssv:String", value=value)
+        else:
+            raise SystemDescriptionError(
+                f"parameter {comp.name}.{name}: cannot write a {type(value).__name__} value")
+
+
+def _connection(parent, conn) -> None:
+    el = _e(parent, "ssd:Connection", startElement=conn.start[0] or None,
+            startConnector=conn.start[1], endElement=conn.end[0] or None,
+            endConnector=conn.end[1],
+            suppressUnitConversion="true" if conn.suppress_unit_conversion else None)
+    if conn.transformation is not None:
+        _e(el, "ssc:LinearTransformation", factor=repr(float(conn.transformation.factor)),
+           offset=repr(float(conn.transformation.offset)))
