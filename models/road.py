@@ -1,0 +1,347 @@
+"""Road profiles zr(t) and their exact rates żr(t) (PHYSICS.md §6).
+
+The quarter car's disturbance is the road *velocity* żr (L = [0, 0, −1, 0]ᵀ in
+eqs 9–11) and the tyre damping needs it too, so every profile comes with its
+analytic derivative rather than a finite difference.
+
+Kinds (``RoadParams.kind``):
+
+- ``"none"``: flat road.
+- ``"impulse"``: a narrow half-cosine pulse of **height** ``amplitude`` and width
+  ``width`` starting at ``t0`` (area amplitude·width/2).
+- ``"step"``: rise by ``amplitude`` at ``t0`` along a raised cosine of ``ramp``
+  seconds; ``ramp = 0`` gives the ideal step, whose żr is taken as 0 (its delta
+  is dropped: a sampled delta has no meaning for a unit that is stepped).
+- ``"pulse"``: rectangular, height ``amplitude``, from ``t0`` for ``duration``
+  seconds, each edge a raised cosine of ``ramp`` seconds (0: ideal edges).
+- ``"bump"``: zr = (A/2)(1 − cos(2π(t − t0)/T)) on [t0, t0 + T], T = ``duration``.
+- ``"sweep"``: exponential (log) sine sweep A sin φ(t) from ``f_start`` to
+  ``f_end`` in ``sweep_time`` seconds, faded in and out over ``fade`` seconds.
+- ``"iso8608"``: random road of class ``iso_class`` driven at ``speed``, a sum of
+  sinusoids, faded in over ``fade`` seconds from t0 (so zr and żr start at 0).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+KINDS = ("none", "impulse", "step", "pulse", "bump", "sweep", "iso8608")
+
+#: ISO 8608 class centres Gd(n0), m³, at n0 = 0.1 cycles/m (one-sided PSD).
+ISO_CLASSES = {c: 16e-6 * 4**i for i, c in enumerate("ABCDEFGH")}
+
+#: Reference spatial frequency of ISO 8608, cycles/m.
+N0 = 0.1
+
+
+@dataclass(frozen=True)
+class RoadParams:
+    """Parameters of a road input; the field names are the Road FMU's parameters.
+
+    Attributes
+    ----------
+    kind : str
+        One of :data:`KINDS`.
+    amplitude : float
+        Height of impulse/step/pulse/bump, amplitude of the sweep, m.
+    t0 : float
+        Start time of the event, s.
+    duration : float
+        Bump length T and pulse length, s.
+    ramp : float
+        Raised-cosine edge time of step and pulse, s (0: ideal edges).
+    width : float
+        Width of the impulse, s.
+    speed : float
+        Vehicle speed over the ISO 8608 road, m/s.
+    iso_class : str
+        ISO 8608 class, "A" .. "H".
+    seed : int
+        Seed of the random phases (numpy ``default_rng``).
+    n_min, n_max : float
+        Band of the ISO 8608 road, cycles/m.
+    n_waves : int
+        Number of sinusoids of the ISO 8608 road (cost per call is linear in it).
+    f_start, f_end : float
+        Sweep start and end frequency, Hz.
+    sweep_time : float
+        Length of the sweep, s.
+    fade : float
+        Fade-in (ISO road, sweep) and fade-out (sweep) time, s.
+    """
+
+    kind: str = "none"
+    amplitude: float = 0.05
+    t0: float = 0.5
+    duration: float = 0.25
+    ramp: float = 0.01
+    width: float = 0.01
+    speed: float = 60.0 / 3.6
+    iso_class: str = "C"
+    seed: int = 0
+    n_min: float = 0.011
+    n_max: float = 2.83
+    n_waves: int = 2000
+    f_start: float = 0.1
+    f_end: float = 30.0
+    sweep_time: float = 20.0
+    fade: float = 1.0
+
+
+def half_cosine_bump(t, amplitude=0.05, t0=0.5, duration=0.25):
+    """Half-cosine bump zr = (A/2)(1 − cos(2π(t − t0)/T)) on [t0, t0 + T], 0 elsewhere.
+
+    Parameters
+    ----------
+    t : float or array_like
+        Time, s.
+    amplitude, t0, duration : float
+        Height A (m), start t0 (s) and length T (s).
+
+    Returns
+    -------
+    (ndarray, ndarray)
+        zr in m and żr = (πA/T) sin(2π(t − t0)/T) in m/s.
+    """
+    t = np.asarray(t, dtype=float)
+    inside = (t >= t0) & (t <= t0 + duration)
+    w = 2 * np.pi / duration
+    arg = w * (t - t0)
+    z = np.where(inside, 0.5 * amplitude * (1 - np.cos(arg)), 0.0)
+    v = np.where(inside, 0.5 * amplitude * w * np.sin(arg), 0.0)
+    return z, v
+
+
+def smooth_step(t, t0, ramp):
+    """Raised-cosine step from 0 to 1 over [t0, t0 + ramp] and its rate, 1/s.
+
+    ``ramp = 0`` is the ideal step with rate 0 (the delta is dropped).
+    """
+    t = np.asarray(t, dtype=float)
+    if ramp <= 0.0:
+        return (t >= t0).astype(float), np.zeros_like(t)
+    u = np.clip((t - t0) / ramp, 0.0, 1.0)
+    rate = np.where((u > 0) & (u < 1), 0.5 * np.pi / ramp * np.sin(np.pi * u), 0.0)
+    return 0.5 * (1 - np.cos(np.pi * u)), rate
+
+
+def iso8608_psd(n, iso_class="C"):
+    """ISO 8608 one-sided displacement PSD Gd(n) = Gd(n0)(n/n0)^−2, m³.
+
+    Parameters
+    ----------
+    n : float or array_like
+        Spatial frequency, cycles/m.
+    iso_class : str
+        Road class "A" .. "H".
+    """
+    return _class_gd0(iso_class) * (np.asarray(n, dtype=float) / N0) ** -2
+
+
+def _class_gd0(iso_class):
+    try:
+        return ISO_CLASSES[str(iso_class).upper()]
+    except KeyError:
+        raise ValueError(f"road: iso_class '{iso_class}' is not one of A..H") from None
+
+
+class SineSum:
+    """Spatial profile h(x) = Σ aᵢ cos(2π nᵢ x + φᵢ), m, with slope dh/dx.
+
+    Attributes
+    ----------
+    n, amplitude, phase : ndarray
+        Spatial frequencies (cycles/m), amplitudes (m) and phases (rad).
+    """
+
+    _CHUNK = 4096  # points per block, to keep the (points × waves) array small
+
+    def __init__(self, n, amplitude, phase):
+        self.n = np.asarray(n, dtype=float)
+        self.amplitude = np.asarray(amplitude, dtype=float)
+        self.phase = np.asarray(phase, dtype=float)
+        self._k = 2 * np.pi * self.n
+        self._neg_ka = -self._k * self.amplitude
+
+    def _eval(self, x, trig, weights):
+        x = np.asarray(x, dtype=float)
+        flat = x.ravel()
+        out = np.empty(flat.size)
+        for i in range(0, flat.size, self._CHUNK):
+            arg = np.multiply.outer(flat[i:i + self._CHUNK], self._k) + self.phase
+            out[i:i + self._CHUNK] = trig(arg) @ weights
+        return out.reshape(x.shape)
+
+    def height(self, x):
+        """h(x), m, at distance x (m)."""
+        return self._eval(x, np.cos, self.amplitude)
+
+    def slope(self, x):
+        """dh/dx, dimensionless, at distance x (m)."""
+        return self._eval(x, np.sin, self._neg_ka)
+
+    def height_slope(self, x):
+        """h (m) and dh/dx at one distance x (m), as floats: the per-step call."""
+        arg = self._k * float(x) + self.phase
+        return float(np.cos(arg) @ self.amplitude), float(np.sin(arg) @ self._neg_ka)
+
+    def sample(self, length, dx, block=1024):
+        """h on the uniform grid x = 0, dx, 2dx, … < length, m; fast for long roads.
+
+        Within a block of points x_b + j dx the waves are rotated by the fixed
+        factors exp(i k j dx), so a block costs one complex matrix-vector product
+        instead of (points × waves) cosines.
+
+        Returns
+        -------
+        (ndarray, ndarray)
+            x in m and h(x) in m.
+        """
+        x = np.arange(int(np.ceil(length / dx))) * dx
+        rot = np.exp(1j * np.multiply.outer(np.arange(block) * dx, self._k))
+        h = np.empty(x.size)
+        for i in range(0, x.size, block):
+            c = self.amplitude * np.exp(1j * (self._k * x[i] + self.phase))
+            m = min(block, x.size - i)
+            h[i:i + m] = (rot[:m] @ c).real
+        return x, h
+
+
+def iso8608_profile(iso_class="C", n_min=0.011, n_max=2.83, n_waves=2000, seed=0):
+    """ISO 8608 random profile as a sum of sinusoids (PHYSICS.md §6).
+
+    h(x) = Σ √(2 Gd(nᵢ) Δnᵢ) cos(2π nᵢ x + φᵢ) with nᵢ log-spaced over
+    [n_min, n_max] (equal cells in log n: many waves in the low, energetic octaves,
+    and no short repetition period) and φᵢ uniform on [0, 2π) from
+    ``numpy.random.default_rng(seed)``. Gd(nᵢ) Δnᵢ is taken as the exact integral
+    of Gd over cell i, so the variance Σ aᵢ²/2 equals ∫Gd dn over the band. The
+    factor 2 under the root is because Gd is the one-sided PSD: a cosine of
+    amplitude a has variance a²/2.
+
+    Returns
+    -------
+    SineSum
+        The profile; ``.height(x)`` and ``.slope(x)`` take x in m.
+    """
+    if not 0 < n_min < n_max:
+        raise ValueError(f"road: need 0 < n_min < n_max, got n_min={n_min}, n_max={n_max}")
+    if int(n_waves) < 1:
+        raise ValueError(f"road: n_waves must be at least 1, got {n_waves}")
+    gd0 = _class_gd0(iso_class)
+    edges = np.geomspace(n_min, n_max, int(n_waves) + 1)
+    power = gd0 * N0**2 * (1 / edges[:-1] - 1 / edges[1:])  # ∫ Gd dn over each cell
+    centres = np.sqrt(edges[:-1] * edges[1:])
+    phase = np.random.default_rng(int(seed)).uniform(0.0, 2 * np.pi, centres.size)
+    return SineSum(centres, np.sqrt(2 * power), phase)
+
+
+def log_sweep_phase(t, f_start, f_end, sweep_time):
+    """Phase φ(t) (rad) and frequency φ'(t)/2π (Hz) of an exponential sine sweep.
+
+    f(t) = f_start r^(t/T), r = f_end/f_start, so φ = 2π f_start T (r^(t/T) − 1)/ln r.
+    """
+    t = np.asarray(t, dtype=float)
+    lr = np.log(f_end / f_start)
+    growth = np.exp(lr * t / sweep_time)
+    return 2 * np.pi * f_start * sweep_time * (growth - 1) / lr, f_start * growth
+
+
+def _check(params):
+    """Raise a one-line ValueError naming the RoadParams field that is wrong."""
+    p = params
+    if p.kind not in KINDS:
+        raise ValueError(f"RoadParams.kind: '{p.kind}' is not one of {', '.join(KINDS)}")
+    if not np.isfinite(p.amplitude):
+        raise ValueError(f"RoadParams.amplitude must be finite, got {p.amplitude}")
+    need_positive = {"impulse": ("width",), "bump": ("duration",), "pulse": ("duration",),
+                     "sweep": ("f_start", "f_end", "sweep_time"), "iso8608": ("speed",)}
+    for name in need_positive.get(p.kind, ()):
+        if not getattr(p, name) > 0:
+            raise ValueError(f"RoadParams.{name} must be positive, got {getattr(p, name)}")
+    for name in ("ramp", "fade"):
+        if not getattr(p, name) >= 0:
+            raise ValueError(f"RoadParams.{name} must not be negative, got {getattr(p, name)}")
+    if p.kind == "sweep" and not p.f_end > p.f_start:
+        raise ValueError(f"RoadParams.f_end ({p.f_end}) must exceed f_start ({p.f_start})")
+    if p.kind == "sweep" and 2 * p.fade > p.sweep_time:
+        raise ValueError(f"RoadParams.fade ({p.fade}) exceeds half of sweep_time")
+
+
+class Road:
+    """Road input zr(t), żr(t) selected by :class:`RoadParams` (PHYSICS.md §6).
+
+    Stateless apart from the precomputed ISO 8608 waves, so an FMU may call it at
+    any time and save its state with ``copy.deepcopy``.
+
+    Parameters
+    ----------
+    params : RoadParams, optional
+        Defaults to a flat road.
+    """
+
+    def __init__(self, params=None):
+        self.params = params if params is not None else RoadParams()
+        _check(self.params)
+        self.profile = None
+        if self.params.kind == "iso8608":
+            p = self.params
+            self.profile = iso8608_profile(p.iso_class, p.n_min, p.n_max, p.n_waves, p.seed)
+
+    def z(self, t):
+        """Road height zr, m, at time t (s); float for a scalar t."""
+        return _out(self.zv(t)[0], t)
+
+    def v(self, t):
+        """Road rate żr = dzr/dt, m/s, at time t (s), exact; float for a scalar t."""
+        return _out(self.zv(t)[1], t)
+
+    def zv(self, t):
+        """Both zr (m) and żr (m/s) at time t (s), as arrays of the shape of t."""
+        p = self.params
+        t = np.asarray(t, dtype=float)
+        if p.kind == "none":
+            return np.zeros_like(t), np.zeros_like(t)
+        if p.kind == "impulse":
+            return half_cosine_bump(t, p.amplitude, p.t0, p.width)
+        if p.kind == "bump":
+            return half_cosine_bump(t, p.amplitude, p.t0, p.duration)
+        if p.kind == "step":
+            s, ds = smooth_step(t, p.t0, p.ramp)
+            return p.amplitude * s, p.amplitude * ds
+        if p.kind == "pulse":
+            # Edges start at t0 and t0 + duration: the width at half height is `duration`.
+            s1, ds1 = smooth_step(t, p.t0, p.ramp)
+            s2, ds2 = smooth_step(t, p.t0 + p.duration, p.ramp)
+            return p.amplitude * (s1 - s2), p.amplitude * (ds1 - ds2)
+        if p.kind == "sweep":
+            return self._sweep(t)
+        return self._iso(t)
+
+    def _sweep(self, t):
+        p = self.params
+        tau = np.clip(t - p.t0, 0.0, p.sweep_time)
+        phi, f = log_sweep_phase(tau, p.f_start, p.f_end, p.sweep_time)
+        w_in, dw_in = smooth_step(tau, 0.0, p.fade)
+        w_out, dw_out = smooth_step(tau, p.sweep_time - p.fade, p.fade)
+        w, dw = w_in * (1 - w_out), dw_in * (1 - w_out) - w_in * dw_out
+        inside = (t >= p.t0) & (t <= p.t0 + p.sweep_time)
+        z = p.amplitude * w * np.sin(phi)
+        v = p.amplitude * (dw * np.sin(phi) + w * 2 * np.pi * f * np.cos(phi))
+        return np.where(inside, z, 0.0), np.where(inside, v, 0.0)
+
+    def _iso(self, t):
+        p = self.params
+        x = p.speed * np.maximum(t - p.t0, 0.0)
+        if t.ndim == 0:
+            h, dh = self.profile.height_slope(x)
+        else:
+            h, dh = self.profile.height(x), self.profile.slope(x)
+        # Fading in keeps zr and żr continuous at t0 (h(0) is not zero).
+        w, dw = smooth_step(t, p.t0, p.fade)
+        return w * h, dw * h + w * p.speed * dh
+
+
+def _out(a, t):
+    """Return a float for a scalar time, else the array."""
+    return float(a) if np.ndim(t) == 0 else a
