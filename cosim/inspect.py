@@ -7,7 +7,8 @@ the unit conversion from the start unit to the end unit, then the SSP
 LinearTransformation (SSP 1.0: "performed in addition to any unit conversions";
 ``suppressUnitConversion`` leaves only the transformation). The engine calls
 :func:`resolve` before every run, so this is the one place conversions are decided.
-The text reports of ``cosim info`` and ``cosim check`` are in :mod:`cosim.report`.
+The same module gives the texts of ``cosim info`` and ``cosim check`` and
+``cosim export`` (:func:`export_ssp`).
 """
 from __future__ import annotations
 
@@ -16,7 +17,7 @@ from pathlib import Path
 
 from . import modeldesc, units
 from .errors import CosimError, FmuLoadError, IncompatibleConnectionError, SystemDescriptionError
-from .system import Component, Connection, ResolvedConnection, System
+from .system import Component, Connection, Connector, ResolvedConnection, System
 
 ALGORITHMS = ("gauss-seidel", "jacobi")
 
@@ -227,3 +228,114 @@ def _warn_unconnected(system: System, report: CheckReport, sources: dict) -> Non
                 report.warnings.append(
                     f"input {name}.{var.name} is not connected and not set by a parameter "
                     f"binding; its start value {var.start} is used")
+
+
+# -- cosim info | check | export ---------------------------------------------------
+
+def info_text(path: str | Path) -> str:
+    """``cosim info``: an FMU's variables, or a system's components and connections."""
+    path = Path(path)
+    if path.suffix.lower() == ".fmu":
+        return _fmu_info(modeldesc.read(path))
+    from . import ssp
+
+    system = ssp.read(path)
+    lines = [f"system {system.name} ({path})",
+             f"  start {system.start_time:g} s, stop {_opt(system.stop_time)} s, "
+             f"base step {_opt(system.step)} s", "components:"]
+    for c in system.components.values():
+        params = ", ".join(f"{k}={v!r}" for k, v in c.parameters.items())
+        lines.append(f"  {c.name:<14} {c.source}  rate {c.rate}" + (f"  [{params}]" if params else ""))
+    lines.append("connections:")
+    for conn in system.connections:
+        extra = []
+        if conn.transformation is not None:
+            extra.append(f"x {conn.transformation.factor:g} {conn.transformation.offset:+g}")
+        if conn.suppress_unit_conversion:
+            extra.append("no unit conversion")
+        lines.append(f"  {conn}" + (f"  ({', '.join(extra)})" if extra else ""))
+    return "\n".join(lines)
+
+
+def _fmu_info(md) -> str:
+    lines = [f"FMU {md.model_name} ({md.path.name}), FMI {md.fmi_version} co-simulation",
+             f"  canHandleVariableCommunicationStepSize: {_yn(md.can_handle_variable_step)}",
+             f"  canGetAndSetFMUstate: {_yn(md.can_get_and_set_state)}",
+             f"  default step {_opt(md.default_step)} s, stop {_opt(md.default_stop)} s",
+             f"  {'variable':<24} {'causality':<20} {'type':<8} {'unit':<8} start"]
+    for v in sorted(md.variables.values(), key=lambda v: (v.causality, v.name)):
+        lines.append(f"  {v.name:<24} {v.causality:<20} {v.type:<8} {v.unit or '-':<8} "
+                     f"{'-' if v.start is None else v.start}")
+    return "\n".join(lines)
+
+
+def check_text(report: CheckReport) -> str:
+    """``cosim check``: every connection with causality, type, units and the conversion
+    applied; the capability flags the algorithm needs; then warnings and errors."""
+    head = ("connection", "causality", "type", "units", "applied")
+    rows = [head] + report.rows
+    widths = [max(len(r[i]) for r in rows) for i in range(4)]
+    lines = [f"system {report.system.name}: {len(report.connections)} connections, "
+             f"algorithm {report.algorithm}"]
+    lines += ["  " + "  ".join(r[i].ljust(widths[i]) for i in range(4)) + "  " + r[4] for r in rows]
+    lines += _capabilities(report)
+    lines += [f"warning: {w}" for w in report.warnings]
+    lines += [f"error: {e}" for e in report.errors]
+    lines.append("OK" if report.ok else f"{len(report.errors)} error(s)")
+    return "\n".join(lines)
+
+
+def _capabilities(report: CheckReport) -> list[str]:
+    """What the algorithm needs of each FMU, and what it does without it."""
+    rates = {c.rate for c in report.system.components.values()}
+    lines = ["capabilities:"]
+    for name, md in report.models.items():
+        rate = report.system.components[name].rate
+        need_var = len(rates) > 1 or report.system.step is None
+        var = _yn(md.can_handle_variable_step)
+        state = _yn(md.can_get_and_set_state)
+        lines.append(f"  {name:<14} rate {str(rate):<4} canHandleVariableCommunicationStepSize {var}"
+                     f"{' (needed: multi-rate or variable step)' if need_var and var == 'no' else ''}"
+                     f", canGetAndSetFMUstate {state}")
+    no_state = [n for n, md in report.models.items() if not md.can_get_and_set_state]
+    if no_state:
+        lines.append(f"  algebraic loops through {', '.join(no_state)} are iterated without "
+                     "rollback (no canGetAndSetFMUstate): the loop is solved on the step's "
+                     "outputs, not by re-doing the step")
+    else:
+        lines.append(f"  algebraic loops ({report.algorithm}) can be iterated with rollback "
+                     "(all FMUs can get and set their state)")
+    return lines
+
+
+def export_ssp(ssd_path: str | Path, out_path: str | Path) -> Path:
+    """``cosim export``: a standard SSP 1.0 archive with the FMUs inside.
+
+    The system is checked first; every connected variable gets a connector with the
+    FMU's type and unit, so tools that need connectors (libcosim, ecos) find them.
+    The step annotations are optional: any SSP 1.0 tool runs the archive unchanged.
+    """
+    from . import ssp
+
+    system = ssp.read(ssd_path)
+    report = resolve(system)
+    report.raise_if_errors()
+    used = {e for c in system.connections for e in (c.start, c.end)}
+    for comp_name, var_name in sorted(used):
+        comp, md = system.components[comp_name], report.models[comp_name]
+        var = md.variables[var_name]
+        old = comp.connectors.get(var_name)
+        unit = var.unit or (old.unit if old is not None else None)
+        comp.connectors[var_name] = Connector(var_name, var.causality, var.type,
+                                              unit if var.type == "Real" else None)
+        if unit and unit not in system.units and unit in md.units:
+            system.units[unit] = md.units[unit]  # so the archive defines every unit it names
+    return ssp.write(system, out_path)
+
+
+def _yn(flag: bool) -> str:
+    return "yes" if flag else "no"
+
+
+def _opt(x) -> str:
+    return "-" if x is None else f"{x:g}"
