@@ -114,3 +114,26 @@ def fmpy_probe_in_process(fmu: str, h: float, t_end: float, u: float) -> dict:
             if "libpython" in line.rsplit("/", 1)[-1]}
     return {"y": float(result["y"][-1]), "g": float(result["g"][-1]),
             "libpythons": sorted(libs)}
+
+
+NATIVE_FMUS = {"tyre": "ThirdPartyTyre", "quarter_car": "ThirdPartyQuarterCar"}
+"""Native test FMUs: directory under tests/native/ → modelIdentifier."""
+
+
+def build_native_fmu(name: str, out_dir: Path) -> Path:
+    """Compile ``tests/native/<name>/<name>.c`` and zip it with its modelDescription.
+
+    Returns the path of ``<modelIdentifier>.fmu`` in ``out_dir``. The C sources go into
+    the FMU's ``sources/`` too, as an FMU from another tool would ship them.
+    """
+    ident = NATIVE_FMUS[name]
+    src_dir = NATIVE / name
+    out_dir.mkdir(parents=True, exist_ok=True)
+    so = compile_c([src_dir / f"{name}.c"], out_dir / f"{ident}.so", shared=True)
+    fmu = out_dir / f"{ident}.fmu"
+    with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as z:
+        z.write(src_dir / "modelDescription.xml", "modelDescription.xml")
+        z.write(so, f"binaries/linux64/{ident}.so")
+        for source in (src_dir / f"{name}.c", NATIVE / "fmi2_cs.h"):
+            z.write(source, f"sources/{source.name}")
+    return fmu
