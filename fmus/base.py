@@ -26,6 +26,8 @@ import pickle
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
+import numpy as np
+
 from pythonfmu import Fmi2Slave
 from pythonfmu.enums import Fmi2Status
 
@@ -33,6 +35,10 @@ _DEFAULT_START = {"Real": 0.0, "Integer": 0, "Boolean": False, "String": ""}
 _CAST = {"Real": float, "Integer": int, "Boolean": bool, "String": str}
 # Attributes of a slave that are bookkeeping of the PythonFMU loader, not model state.
 _NOT_STATE = frozenset({"log_queue"})
+# Attribute names a variable may not take: Fmi2Slave's and UnitSlave's own.
+_RESERVED = frozenset({"time", "params", "model", "unit", "vars", "instance_name", "resources",
+                       "visible", "log_queue", "guid", "author", "license", "version",
+                       "copyright", "modelName", "description", "default_experiment"})
 
 
 class UnitError(ValueError):
@@ -138,8 +144,9 @@ def parameters_of(params_cls, meta, exclude=()):
     exclude : iterable of str
         Fields this unit does not use (not exposed).
     """
-    fields = [f for f in dataclasses.fields(params_cls) if f.name not in set(exclude)]
-    missing = {f.name for f in fields} ^ set(meta)
+    exclude = set(exclude)
+    fields = [f for f in dataclasses.fields(params_cls) if f.name not in exclude]
+    missing = {f.name for f in fields} ^ (set(meta) - exclude)
     if missing:
         raise TypeError(f"{params_cls.__name__}: fields and FMU metadata differ in "
                         f"{sorted(missing)}")
@@ -182,6 +189,13 @@ class UnitSlave(Fmi2Slave):
     VARIABLES: ClassVar[tuple[Variable, ...]] = ()
     DESCRIPTION: ClassVar[str] = ""
     DEFAULT_EXPERIMENT: ClassVar[tuple[float, float, float]] = (0.0, 10.0, 1e-3)
+
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        bad = [v.name for v in cls.VARIABLES
+               if v.attr in _RESERVED or v.attr.startswith("_") or hasattr(Fmi2Slave, v.attr)]
+        if bad:
+            raise TypeError(f"{cls.__name__}: variable names {bad} clash with the slave's")
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
@@ -307,3 +321,38 @@ class UnitSlave(Fmi2Slave):
     @staticmethod
     def _fmu_state_from_bytes(data):
         return pickle.loads(data)
+
+
+class LinearSlave(UnitSlave):
+    """A unit wrapping a ``models.linear.LinearUnit``: exact ZOH steps, ``y = Cx + Du``.
+
+    Subclasses set ``INPUTS`` and ``OUTPUTS`` (attribute names in the order of the
+    unit's ``u`` and ``y``) and ``make_unit()``.
+    """
+
+    INPUTS: ClassVar[tuple[str, ...]] = ()
+    OUTPUTS: ClassVar[tuple[str, ...]] = ()
+
+    def make_unit(self):
+        """Return the ``LinearUnit`` for the current parameters."""
+        raise NotImplementedError
+
+    def build(self):
+        self.unit = self.make_unit()
+
+    def _u(self):
+        return np.array([getattr(self, n) for n in self.INPUTS], dtype=float)
+
+    def compute_outputs(self):
+        for name, y in zip(self.OUTPUTS, self.unit.output(self._u())):
+            setattr(self, name, float(y))
+
+    def advance(self, t, h):
+        self.unit.step(self._u(), h)
+
+
+def feedthrough(D, inputs, outputs):
+    """``{output: inputs with a nonzero D entry}``: the same-instant dependencies."""
+    D = np.asarray(D)
+    return {o: tuple(inputs[j] for j in range(len(inputs)) if D[i, j] != 0.0)
+            for i, o in enumerate(outputs)}

@@ -1,11 +1,13 @@
 """Build time: the reproducible build of every unit FMU.
 
 Each FMU bundles ``models/`` and the ``fmus`` runtime modules under a package
-``pneusim_<hash>`` (hash: first 10 hex of a sha256 over the bundled sources, sorted by
-path), with the ``from models``/``from fmus`` import lines rewritten to it, and an entry
-module ``pneusim_<hash>_<unit>`` for the PythonFMU loader. All PythonFMU FMUs of a
-process share one interpreter and ``sys.modules``, so no FMU of ours ever puts a
-top-level ``models`` or ``fmus`` there, and two builds of different sources never mix.
+``pneusim_<hash>_<unit>`` (hash: first 10 hex of a sha256 over the bundled sources,
+sorted by path; unit: the FMU name in snake case), with the ``from models``/``from fmus``
+import lines rewritten to it, and an entry module ``pneusim_<hash>_<unit>_fmu`` for the
+PythonFMU loader. All PythonFMU FMUs of a process share one interpreter and
+``sys.modules``, so no FMU of ours ever puts a top-level ``models`` or ``fmus`` there,
+two builds of different sources never mix, and no FMU imports from the directory of
+another (a host may delete an FMU's directory once it has unloaded it).
 
 Same sources, same bytes: the modelDescription.xml is written from the declarations
 (``fmus.modeldescription``), the GUID is a uuid5 of the sources hash, the unit name and
@@ -39,8 +41,8 @@ UNITS = {
     "Tyre": "tyre",
     "QuarterCar": "quarter_car",
     "HalfCarRoll": "half_car",
-    "LqrQuarterCar": "lqr_quarter_car",
-    "LqrHalfCar": "lqr_half_car",
+    "LqrQuarterCar": "lqr",
+    "LqrHalfCar": "lqr",
     "PressureController": "pressure_controller",
     "PneumaticActuator": "pneumatic_actuator",
     "Reservoir": "reservoir",
@@ -169,17 +171,27 @@ def unit_class(name):
     return getattr(module, name)
 
 
-def build_unit(name, out_dir, files, package, binaries=None):
-    """Build the FMU of unit ``name`` into ``out_dir``; return its path."""
+def snake(name):
+    """``LqrQuarterCar`` -> ``lqr_quarter_car``."""
+    return re.sub(r"(?<!^)(?=[A-Z])", "_", name).lower()
+
+
+def build_unit(name, out_dir, files, h, binaries=None):
+    """Build the FMU of unit ``name`` into ``out_dir``; return its path.
+
+    ``h`` is the sources hash. The package is ``pneusim_<h>_<unit>``: one per FMU, so an
+    FMU never imports a module from another FMU's directory (which its host may have
+    deleted after unloading it).
+    """
     if f"fmus/{UNITS[name]}.py" not in files:
         raise BuildError(f"fmus/{UNITS[name]}.py is missing (unit {name})")
     cls = unit_class(name)
-    h = package.split("_", 1)[1]
+    package = f"pneusim_{h}_{snake(name)}"
     probe = model_description(cls, name, guid="{}")
     guid = "{%s}" % uuid.uuid5(_GUID_NAMESPACE, f"{h}:{name}:" +
                                hashlib.sha256(probe).hexdigest())
     entries = bundle(files, package)
-    entry = f"{package}_{UNITS[name]}"
+    entry = f"{package}_fmu"
     entries[f"resources/{entry}.py"] = entry_module(package, UNITS[name], name)
     entries["resources/slavemodule.txt"] = entry.encode()
     entries["modelDescription.xml"] = model_description(cls, name, guid)
@@ -199,12 +211,12 @@ def build_all(out_dir="build/fmus", units=None, binaries=None):
     if str(ROOT) not in sys.path:
         sys.path.insert(0, str(ROOT))
     files = bundled_sources()
-    package = f"pneusim_{sources_hash(files)}"
+    h = sources_hash(files)
     names = list(UNITS) if units is None else list(units)
     unknown = [n for n in names if n not in UNITS]
     if unknown:
         raise BuildError(f"unknown unit(s) {unknown}; known: {', '.join(UNITS)}")
-    return [build_unit(n, out_dir, files, package, binaries) for n in names]
+    return [build_unit(n, out_dir, files, h, binaries) for n in names]
 
 
 def main(argv=None):

@@ -29,9 +29,9 @@ class Tyre(UnitSlave):
     )
 
     def build(self):
-        self.p = params_from(self, TyreParams)
+        self.params = params_from(self, TyreParams)
 
     def compute_outputs(self):
-        self.F_tyre, self.contact = tyre_force(self.p, self.z_u, self.v_u, self.z_r,
+        self.F_tyre, self.contact = tyre_force(self.params, self.z_u, self.v_u, self.z_r,
                                                self.v_r)
         self.defl_tyre = self.z_u - self.z_r

@@ -1,0 +1,103 @@
+"""LQR units: the state feedback ``F = -K x`` of eqs (9)-(11), K from the parameters.
+
+K is computed once, when initialization ends, from the vehicle parameters and the
+weights of index (4) or (8); it is exposed as calculated parameters. The demand is
+algebraic in the measured states (direct feedthrough).
+"""
+import numpy as np
+
+from models import half_car, quarter_car
+from models.lqr import LqrError, lqr
+from fmus.base import (UnitError, UnitSlave, calculated_parameter, input_, output,
+                       parameter, parameters_of, params_from)
+from fmus.half_car import HALF_CAR_META
+from fmus.quarter_car import VEHICLE_META
+
+_QC_IN = ("defl", "v_s", "defl_tyre", "v_u")
+_QC_RHO = ("s-4", "s-2", "s-4", "s-2")
+_QC_K_UNITS = ("N/m", "N.s/m", "N/m", "N.s/m")
+_HC_IN = ("alpha_u", "omega_u", "alpha_s", "omega_s")
+_HC_RHO = ("1", "s2", "1", "s2", "N-2", "N-2")
+_HC_K_UNITS = ("N/rad", "N.s/rad", "N/rad", "N.s/rad")
+
+
+def _solve(slave, A, B, Q, R, N):
+    try:
+        return lqr(A, B, Q, R, N).K
+    except LqrError as e:
+        raise UnitError(f"{slave.instance_name}: {e}") from None
+
+
+class LqrQuarterCar(UnitSlave):
+    """FMU ``LqrQuarterCar``: ``F_des = -K [defl, v_s, defl_tyre, v_u]``."""
+
+    DESCRIPTION = ("LQR of the quarter car (Bhandari & Subramanian 2010, eqs 4, 9-11): "
+                   "force demand from the measured states, K from the vehicle "
+                   "parameters and the weights rho1..rho4")
+    VARIABLES = parameters_of(quarter_car.QuarterCarParams, VEHICLE_META) + tuple(
+        parameter(f"rho{i + 1}", w, u, f"Weight rho{i + 1} of index (4) (Table I)",
+                  min=0.0)
+        for i, (w, u) in enumerate(zip(quarter_car.RHO_QUARTER, _QC_RHO))) + (
+        input_("defl", "m", "Suspension deflection z_s - z_u (state x1)"),
+        input_("v_s", "m/s", "Sprung mass velocity (state x2)"),
+        input_("defl_tyre", "m", "Tyre deflection variable z_u - z_r (state x3)"),
+        input_("v_u", "m/s", "Unsprung mass velocity (state x4)"),
+        output("F_des", "N", "Demanded actuator force, positive pushing apart",
+               depends=_QC_IN),
+    ) + tuple(calculated_parameter(f"K{i + 1}", u, f"LQR gain on state x{i + 1}")
+              for i, u in enumerate(_QC_K_UNITS))
+
+    def build(self):
+        p = params_from(self, quarter_car.QuarterCarParams)
+        A, B, _ = quarter_car.paper_state_space(p)
+        rho = [getattr(self, f"rho{i + 1}") for i in range(4)]
+        try:
+            Q, N, R = quarter_car.lqr_weights(p, rho)
+        except ValueError as e:
+            raise UnitError(f"{self.instance_name}: {e}") from None
+        self.gain = _solve(self, A, B, Q, R, N)[0]
+        for i, k in enumerate(self.gain):
+            setattr(self, f"K{i + 1}", float(k))
+
+    def compute_outputs(self):
+        x = np.array([getattr(self, n) for n in _QC_IN])
+        self.F_des = float(-self.gain @ x)
+
+
+class LqrHalfCar(UnitSlave):
+    """FMU ``LqrHalfCar``: ``[F_r_des, F_l_des] = -K [alpha_u, omega_u, alpha_s, omega_s]``."""
+
+    DESCRIPTION = ("LQR of the half car in roll (Bhandari & Subramanian 2010, eqs 7-8): "
+                   "right/left force demands from the roll states, K from the vehicle "
+                   "parameters and the weights rho1..rho6")
+    VARIABLES = parameters_of(half_car.HalfCarParams, HALF_CAR_META) + tuple(
+        parameter(f"rho{i + 1}", w, u, f"Weight rho{i + 1} of index (8) (Table I)",
+                  min=0.0)
+        for i, (w, u) in enumerate(zip(half_car.RHO_HALF, _HC_RHO))) + (
+        input_("alpha_u", "rad", "Axle roll angle (state x1)"),
+        input_("omega_u", "rad/s", "Axle roll rate (state x2)"),
+        input_("alpha_s", "rad", "Body roll angle (state x3)"),
+        input_("omega_s", "rad/s", "Body roll rate (state x4)"),
+        output("F_r_des", "N", "Demanded right actuator force", depends=_HC_IN),
+        output("F_l_des", "N", "Demanded left actuator force", depends=_HC_IN),
+    ) + tuple(calculated_parameter(f"K_{side}_{i + 1}", u,
+                                   f"LQR gain of the {name} force on state x{i + 1}")
+              for side, name in (("r", "right"), ("l", "left"))
+              for i, u in enumerate(_HC_K_UNITS))
+
+    def build(self):
+        p = params_from(self, half_car.HalfCarParams)
+        A, B, _ = half_car.state_space(p)
+        rho = [getattr(self, f"rho{i + 1}") for i in range(6)]
+        try:
+            Q, N, R = half_car.lqr_weights(p, rho)
+        except ValueError as e:
+            raise UnitError(f"{self.instance_name}: {e}") from None
+        self.gain = _solve(self, A, B, Q, R, N)
+        for row, side in enumerate("rl"):
+            for i, k in enumerate(self.gain[row]):
+                setattr(self, f"K_{side}_{i + 1}", float(k))
+
+    def compute_outputs(self):
+        x = np.array([getattr(self, n) for n in _HC_IN])
+        self.F_r_des, self.F_l_des = (float(f) for f in -self.gain @ x)
