@@ -1,0 +1,333 @@
+"""The fixed-step master algorithm (libcosim's ``fixed_step_algorithm``).
+
+Per base step ``H``: every component due steps (its inputs were set consistent at
+``t``); then, in **Gauss–Seidel** mode, the schedule of :mod:`cosim.graph` runs at
+``t + H``: outputs without feedthrough are read, and feedthrough is propagated in
+dependency order (set inputs, get outputs), so a feedthrough output such as a tyre force
+at ``t + H`` is computed from inputs at ``t + H`` and is what its consumer holds over the
+next step. Algebraic loops are iterated to a fixed point. In **Jacobi** mode all outputs
+are read after the steps and all inputs set from them, without propagation: a one-step
+delay through every feedthrough (as ecos and libcosim do).
+
+Multi-rate: a component of rate ``n`` steps every ``n`` base steps with ``n·H``, its
+outputs held in between; one of rate ``1/n`` takes ``n`` sub-steps per base step and
+exchanges values, at each sub-step, with the components due at that instant (those of
+the same or a faster rate); the others' outputs are held. Internally time advances in
+micro-ticks ``δ = H / L`` (``L`` the least common denominator of the rates) counted in
+integers, so no time drifts; the last step is shortened to end exactly at the stop time.
+
+The algorithm never knows who records: it exposes :attr:`columns` and :meth:`sample`.
+"""
+from __future__ import annotations
+
+import math
+from fractions import Fraction
+
+import numpy as np
+
+from . import graph as graphmod
+from .errors import SimulationError, SystemDescriptionError
+from .slave import DTYPES
+
+ALGORITHMS = ("gauss-seidel", "jacobi")
+
+
+class _Set:
+    """Set a batch of inputs of one slave from the value vector ``y`` (``u = f·y + o``)."""
+
+    __slots__ = ("slave", "parts", "component")
+
+    def __init__(self, slave, component, parts):
+        self.slave, self.component, self.parts = slave, component, parts
+
+    def run(self, y):
+        for batch, src, fac, off, tmp in self.parts:
+            if tmp is None:  # Real without transformation: straight into the batch
+                np.take(y, src, out=batch.values)
+            else:
+                np.take(y, src, out=tmp)
+                tmp *= fac
+                tmp += off
+                if batch.type == "Real":
+                    batch.values[:] = tmp
+                elif batch.type == "Boolean":
+                    np.not_equal(tmp, 0.0, out=batch.values, casting="unsafe")
+                else:
+                    np.rint(tmp, out=tmp)
+                    batch.values[:] = tmp
+            self.slave.set(batch)
+
+
+class _Get:
+    """Get a batch of outputs of one slave into its slots of ``y``."""
+
+    __slots__ = ("slave", "parts", "component")
+
+    def __init__(self, slave, component, parts):
+        self.slave, self.component, self.parts = slave, component, parts
+
+    def run(self, y):
+        for batch, dst in self.parts:
+            self.slave.get(batch)
+            if dst is not None:  # non-Real: the batch has its own integer buffer
+                y[dst] = batch.values
+
+
+class _Loop:
+    """Repeat a loop's set/get sweeps until its outputs change by less than the tolerance."""
+
+    __slots__ = ("ops", "idx", "prev", "cur", "rtol", "atol", "max_iter", "names", "clock")
+
+    def __init__(self, ops, idx, names, rtol, atol, max_iter, clock):
+        self.ops, self.idx, self.names = ops, np.asarray(idx, dtype=np.intp), names
+        self.prev, self.cur = np.zeros(len(idx)), np.zeros(len(idx))
+        self.rtol, self.atol, self.max_iter, self.clock = rtol, atol, max_iter, clock
+
+    def run(self, y):
+        np.take(y, self.idx, out=self.prev)
+        for _ in range(self.max_iter):
+            for op in self.ops:
+                op.run(y)
+            np.take(y, self.idx, out=self.cur)
+            err = np.abs(self.cur - self.prev) - self.atol - self.rtol * np.abs(self.cur)
+            if np.all(err <= 0.0):  # NaN compares False: a diverged loop does not "converge"
+                return
+            self.prev[:] = self.cur
+        raise SimulationError(
+            f"algebraic loop {' <-> '.join(self.names)} did not converge in "
+            f"{self.max_iter} iterations at t = {self.clock():.9g} s")
+
+
+class FixedStepAlgorithm:
+    """Fixed-step co-simulation of slaves joined by resolved connections.
+
+    Parameters
+    ----------
+    slaves : dict[str, cosim.slave.Slave]
+        Instantiated slaves by component name.
+    models : dict[str, cosim.modeldesc.ModelDescription]
+        Their model descriptions.
+    connections : list[cosim.system.ResolvedConnection]
+        Output -> input connections with their factor and offset (``u = f·y + o``).
+    step : float
+        The base communication step ``H`` (s).
+    rates : dict[str, Fraction]
+        Component rates (1, n or 1/n); missing ones are 1.
+    algorithm : {"gauss-seidel", "jacobi"}
+    record : list of (component, variable)
+        The variables to sample; default every output of every component.
+    rtol, atol, max_iter : float, float, int
+        Loop convergence: ``|Δy| ≤ atol + rtol·|y|`` for every loop output.
+    """
+
+    def __init__(self, slaves, models, connections, step, *, rates=None,
+                 algorithm="gauss-seidel", record=None, rtol=1e-10, atol=1e-12, max_iter=100):
+        if algorithm not in ALGORITHMS:
+            raise SystemDescriptionError(f"algorithm {algorithm!r}: expected one of {', '.join(ALGORITHMS)}")
+        if not step > 0:
+            raise SystemDescriptionError(f"step {step!r}: must be positive")
+        self.slaves, self.models, self.algorithm = slaves, models, algorithm
+        self.step_size = float(step)
+        self._tol = (rtol, atol, max_iter)
+        self._connections = [c for c in connections if c.start[0] and c.end[0]]
+        self._set_rates(rates or {})
+        if record is None:
+            record = [(c, v.name) for c, md in models.items() for v in md.by_causality("output")]
+        self.record = list(record)
+        ft = {c: md.feedthrough for c, md in models.items()}
+        outs = [r for r in self.record if models[r[0]].variables[r[1]].causality == "output"]
+        self.graph = graphmod.build(ft, [(c.start, c.end) for c in self._connections], outs)
+        self.schedule = graphmod.schedule(self.graph, list(slaves))
+        self._allocate()
+        self.time = 0.0
+        self.done = False
+
+    # -- set-up ----------------------------------------------------------------------
+    def _set_rates(self, rates):
+        r = {c: Fraction(rates.get(c, 1)) for c in self.slaves}
+        for c, rate in r.items():
+            if rate <= 0 or (rate.numerator != 1 and rate.denominator != 1):
+                raise SystemDescriptionError(f"component {c!r}: rate {rate} must be n or 1/n")
+        self.ticks_per_step = math.lcm(*(q.denominator for q in r.values())) if r else 1
+        self.period = {c: int(q * self.ticks_per_step) for c, q in r.items()}
+        self._cycle = math.lcm(*self.period.values()) if r else 1
+
+    def _allocate(self):
+        """Give every read variable a slot of ``y``; a get batch's Reals are contiguous."""
+        self.slot: dict[tuple[str, str], int] = {}
+        for op in _flatten(self.schedule):
+            if op.kind == "get":
+                for var in sorted(op.variables, key=lambda v: self._type(op.component, v) != "Real"):
+                    self.slot[(op.component, var)] = len(self.slot)
+        self._extra: dict[str, list[str]] = {}
+        for comp, var in self.record:
+            if (comp, var) not in self.slot:
+                self._extra.setdefault(comp, []).append(var)
+                self.slot[(comp, var)] = len(self.slot)
+        self.y = np.zeros(len(self.slot))
+        self._source = {c.end: c for c in self._connections}
+        self._record_idx = np.array([self.slot[r] for r in self.record], dtype=np.intp)
+
+    def _type(self, comp, var):
+        return self.models[comp].variables[var].type
+
+    def _vrs(self, comp, variables):
+        md = self.models[comp]
+        return [md.variables[v].value_reference for v in variables]
+
+    def _compile_op(self, op):
+        slave = self.slaves[op.component]
+        parts, by_type = [], {}
+        for var in op.variables:
+            by_type.setdefault(self._type(op.component, var), []).append(var)
+        for type_, names in sorted(by_type.items(), key=lambda kv: kv[0] != "Real"):
+            if type_ not in DTYPES:
+                raise SystemDescriptionError(
+                    f"component {op.component!r}: variable {names[0]!r} of type {type_} cannot be exchanged")
+            vrs = self._vrs(op.component, names)
+            if op.kind == "get":
+                idx = [self.slot[(op.component, v)] for v in names]
+                if type_ == "Real":
+                    parts.append((slave.batch(type_, vrs, out=self.y[idx[0]:idx[-1] + 1]), None))
+                else:
+                    parts.append((slave.batch(type_, vrs), np.array(idx, dtype=np.intp)))
+            else:
+                conns = [self._source[(op.component, v)] for v in names]
+                src = np.array([self.slot[c.start] for c in conns], dtype=np.intp)
+                fac = np.array([c.factor for c in conns])
+                off = np.array([c.offset for c in conns])
+                plain = type_ == "Real" and np.all(fac == 1.0) and np.all(off == 0.0)
+                tmp = None if plain else np.zeros(len(names))
+                parts.append((slave.batch(type_, vrs), src, fac, off, tmp))
+        return (_Get if op.kind == "get" else _Set)(slave, op.component, parts)
+
+    def _compile(self, ops, active, jacobi):
+        """Compiled operations for the components in ``active``, in schedule order."""
+        out = []
+        if jacobi:
+            flat = [op for op in _flatten(ops) if op.component in active]
+            ops = [op for op in flat if op.kind == "get"] + [op for op in flat if op.kind == "set"]
+        for op in ops:
+            if isinstance(op, graphmod.Loop):
+                sub = [o for o in op.ops if o.component in active]
+                gets = [(o.component, v) for o in sub if o.kind == "get" for v in o.variables]
+                if sub:
+                    out.append(_Loop([self._compile_op(o) for o in sub],
+                                     [self.slot[g] for g in gets], op.variables,
+                                     *self._tol, clock=lambda: self.time))
+            elif op.component in active:
+                out.append(self._compile_op(op))
+        for comp, names in self._extra.items():
+            if comp in active:
+                out.append(self._compile_op(graphmod.Op("get", comp, tuple(names))))
+        return out
+
+    # -- run -------------------------------------------------------------------------
+    def initialize(self, start, stop, parameters=None):
+        """Set parameters, enter initialization, propagate in dependency order, exit it.
+
+        ``parameters`` maps component -> {variable: typed value}.
+        """
+        if not stop > start:
+            raise SystemDescriptionError(f"stop time {stop!r}: must be after the start time {start!r}")
+        self.start, self.stop, self.time = float(start), float(stop), float(start)
+        self._delta = self.step_size / self.ticks_per_step
+        n = (self.stop - self.start) / self._delta
+        self._ticks = round(n) if abs(n - round(n)) < 1e-9 * max(1.0, n) else math.floor(n)
+        self._tick = 0
+        full = self._compile(self.schedule, set(self.slaves), jacobi=False)
+        for name, slave in self.slaves.items():
+            self._set_parameters(name, slave, (parameters or {}).get(name, {}))
+            slave.setup_experiment(self.start, self.stop)
+        for slave in self.slaves.values():
+            slave.enter_initialization_mode()
+        for op in full:
+            op.run(self.y)
+        for slave in self.slaves.values():
+            slave.exit_initialization_mode()
+        for op in full:  # outputs may be recomputed on leaving initialization
+            op.run(self.y)
+        self._full = self._compile(self.schedule, set(self.slaves), self.algorithm == "jacobi")
+        self._phases = [self._phase(r) for r in range(self._cycle)]
+        self.done = False
+
+    def _phase(self, r):
+        """What happens at micro-tick ``m`` with ``m % cycle == r``: who steps, what runs."""
+        due = [c for c, p in self.period.items() if (r + 1) % p == 0]
+        steppers = [(self.slaves[c], self.period[c]) for c in due]
+        return steppers, self._compile(self.schedule, set(due), self.algorithm == "jacobi")
+
+    def _set_parameters(self, name, slave, values):
+        md = self.models[name]
+        for var, value in values.items():
+            v = md.variable(var, name)
+            if v.type == "String":
+                slave.set_string([v.value_reference], [str(value)])
+                continue
+            batch = slave.batch(v.type, [v.value_reference])
+            batch.values[0] = value
+            slave.set(batch)
+
+    def step(self) -> float:
+        """Advance to the next base communication point (or the stop time); return it."""
+        if self.done:
+            raise SimulationError(f"the run already reached its stop time {self.stop:.9g} s")
+        end = min((self._tick // self.ticks_per_step + 1) * self.ticks_per_step, self._ticks)
+        y, delta, t0, phases, cycle = self.y, self._delta, self.start, self._phases, self._cycle
+        while self._tick < end:
+            m = self._tick
+            steppers, ops = phases[m % cycle]
+            self.time = t0 + (m + 1) * delta
+            for slave, p in steppers:
+                slave.do_step(t0 + (m + 1 - p) * delta, p * delta)
+            for op in ops:
+                op.run(y)
+            self._tick = m + 1
+        if self._tick == self._ticks:
+            self._finish()
+        return self.time
+
+    def _finish(self):
+        """Bring every component to exactly the stop time with one shortened step."""
+        behind = []
+        for c, p in self.period.items():
+            last = self.start + (self._ticks // p) * p * self._delta
+            if self.stop - last > 1e-9 * self._delta:
+                behind.append((self.slaves[c], last))
+        self.time = self.stop
+        for slave, last in behind:
+            slave.do_step(last, self.stop - last)
+        if behind:
+            for op in self._full:
+                op.run(self.y)
+        self.done = True
+
+    @property
+    def n_steps(self) -> int:
+        """How many times :meth:`step` is called: base steps, the last one maybe shortened."""
+        return max(1, -(-self._ticks // self.ticks_per_step))
+
+    # -- observation -----------------------------------------------------------------
+    @property
+    def columns(self) -> list[str]:
+        return [f"{c}.{v}" for c, v in self.record]
+
+    @property
+    def units(self) -> dict[str, str]:
+        return {f"{c}.{v}": self.models[c].variables[v].unit or "" for c, v in self.record}
+
+    def sample(self, out: np.ndarray) -> np.ndarray:
+        """The recorded variables' current values, into ``out``."""
+        return np.take(self.y, self._record_idx, out=out)
+
+    def terminate(self):
+        for slave in self.slaves.values():
+            slave.terminate()
+
+
+def _flatten(ops):
+    for op in ops:
+        if isinstance(op, graphmod.Loop):
+            yield from op.ops
+        else:
+            yield op

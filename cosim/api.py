@@ -1,0 +1,232 @@
+"""The public API: load a system, simulate it, get the results as NumPy arrays.
+
+    import cosim
+    res = cosim.simulate("examples/quarter_car_passive.ssd", stop=2.0)
+    res["car.a_s"]          # the sprung acceleration at every communication point
+    res.units["car.a_s"]    # "m/s2"
+
+A system can be built in code with :class:`cosim.System` and written with
+:func:`cosim.ssp.write` (``.ssd`` or, by suffix, ``.ssp`` with the FMUs inside).
+"""
+from __future__ import annotations
+
+import copy
+import hashlib
+import platform
+import tempfile
+import shutil
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from . import __version__
+from .algorithm import FixedStepAlgorithm
+from .errors import CosimError, SystemDescriptionError
+from .execution import Execution
+from .observers import CsvRecorder, MemoryRecorder, ProgressBar
+from .system import System, split_name
+
+
+class CosimWarning(UserWarning):
+    """A questionable but runnable system (an unconnected input, an unknown parameter)."""
+
+
+@dataclass
+class Results:
+    """The samples of a run: ``data`` has fields ``time`` and ``component.variable``."""
+
+    data: np.ndarray
+    units: dict[str, str]
+    meta: dict = field(default_factory=dict)
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        try:
+            return self.data[name]
+        except (KeyError, ValueError):
+            raise KeyError(f"{name!r} was not recorded; recorded: {', '.join(self.data.dtype.names)}") from None
+
+    @property
+    def columns(self) -> tuple[str, ...]:
+        return self.data.dtype.names
+
+
+def load(path: str | Path, parameter_sets=()) -> System:
+    """Read a system from an ``.ssd`` or ``.ssp`` (with optional ``.ssv`` parameter sets)."""
+    from . import ssp
+
+    return ssp.read(path, parameter_sets)
+
+
+def simulate(system_or_path, stop=None, step=None, params=None, record=None,
+             algorithm="gauss-seidel", out=None, progress=False, *, start=None,
+             observers=(), rtol=1e-10, atol=1e-12, max_iter=100) -> Results:
+    """Run a system with the fixed-step master and return its results.
+
+    Parameters
+    ----------
+    system_or_path : System or str or Path
+        A system built in code or the path of an ``.ssd``/``.ssp``.
+    stop, step : float, optional
+        Stop time and base communication step (s); default: the system's.
+    params : dict, optional
+        ``{"component.variable": value}`` overriding the system's parameter bindings;
+        strings are converted to the variable's type.
+    record : list of str, optional
+        ``component.variable`` names to record; default every output.
+    algorithm : {"gauss-seidel", "jacobi"}
+    out : str or Path, optional
+        A CSV file written as the run goes, with a JSON sidecar of units and provenance.
+    progress : bool
+        A progress bar on stderr, shown only when stderr is a terminal.
+    """
+    from . import inspect
+
+    system = load(system_or_path) if not isinstance(system_or_path, System) else system_or_path
+    system = copy.deepcopy(system)  # overrides must not leak into the caller's system
+    start, stop, step = _times(system, start, stop, step)
+    _apply_params(system, params or {})
+    report = inspect.resolve(system, algorithm)
+    report.raise_if_errors()
+    for w in report.warnings:
+        warnings.warn(w, CosimWarning, stacklevel=2)
+    models = report.models
+    parameters = {name: {k: v for k, v in comp.parameters.items() if k in models[name].variables}
+                  for name, comp in system.components.items()}
+    recorded = _record_list(record, models)
+    meta = _provenance(system, models, start, stop, step, algorithm, parameters)
+    memory = MemoryRecorder()
+    extra = [CsvRecorder(out)] if out is not None else []
+    if progress:
+        extra.append(ProgressBar(stop, start))
+    with _Slaves(system, models) as slaves:
+        alg = FixedStepAlgorithm(slaves, models, report.connections, step,
+                                 rates={n: c.rate for n, c in system.components.items()},
+                                 algorithm=algorithm, record=recorded,
+                                 rtol=rtol, atol=atol, max_iter=max_iter)
+        Execution(alg, [memory, *extra, *observers], meta).run(start, stop, parameters)
+    return Results(memory.data, {"time": "s", **memory.units}, meta)
+
+
+def _times(system, start, stop, step):
+    start = system.start_time if start is None else float(start)
+    stop = system.stop_time if stop is None else float(stop)
+    step = system.step if step is None else float(step)
+    if stop is None:
+        raise SystemDescriptionError(f"system {system.name!r}: no stop time; give one (stop=, --stop)")
+    if step is None:
+        raise SystemDescriptionError(f"system {system.name!r}: no step; give one (step=, --step)")
+    if not step > 0:
+        raise SystemDescriptionError(f"step {step!r}: must be positive")
+    if not stop > start:
+        raise SystemDescriptionError(f"stop time {stop!r}: must be after the start time {start!r}")
+    return start, stop, step
+
+
+def _apply_params(system: System, params: dict) -> None:
+    """Merge ``component.variable = value`` overrides; the value is typed later."""
+    from . import modeldesc
+
+    for name, value in params.items():
+        comp_name, var = split_name(name)
+        comp = system.components.get(comp_name)
+        if comp is None:
+            raise SystemDescriptionError(f"parameter {name!r}: no component {comp_name!r} "
+                                         f"(components: {', '.join(system.components)})")
+        md = modeldesc.read(comp.path if comp.path is not None else comp.source)
+        comp.parameters[var] = _typed(md.variable(var, comp_name), value, name)
+
+
+def _typed(variable, value, name):
+    """``value`` (maybe a string from the command line) as the FMI variable's type."""
+    try:
+        if variable.type == "Real":
+            return float(value)
+        if variable.type in ("Integer", "Enumeration"):
+            if isinstance(value, str):
+                value = float(value)
+            if float(value) != int(value):
+                raise ValueError
+            return int(value)
+        if variable.type == "Boolean":
+            if isinstance(value, str):
+                low = value.strip().lower()
+                if low not in ("true", "false", "1", "0"):
+                    raise ValueError
+                return low in ("true", "1")
+            return bool(value)
+        return str(value)
+    except (TypeError, ValueError):
+        raise SystemDescriptionError(
+            f"parameter {name!r}: {value!r} is not a valid {variable.type}") from None
+
+
+def _record_list(record, models):
+    if record is None:
+        return None
+    out = []
+    for name in record:
+        comp, var = split_name(name)
+        if comp not in models:
+            raise SystemDescriptionError(f"record {name!r}: no component {comp!r}")
+        v = models[comp].variable(var, comp)
+        if v.type not in ("Real", "Integer", "Enumeration", "Boolean"):
+            raise SystemDescriptionError(f"record {name!r}: {v.type} variables cannot be recorded")
+        out.append((comp, var))
+    return out
+
+
+def _provenance(system, models, start, stop, step, algorithm, parameters) -> dict:
+    import fmpy
+
+    src = system.source_file
+    digest = hashlib.sha256(Path(src).read_bytes()).hexdigest() if src and Path(src).is_file() else None
+    return {
+        "system": {"name": system.name, "file": str(src) if src else None, "sha256": digest},
+        "fmus": {n: {"path": str(md.path), "guid": md.guid} for n, md in models.items()},
+        "rates": {n: str(c.rate) for n, c in system.components.items()},
+        "start": start, "stop": stop, "step": step, "algorithm": algorithm,
+        "parameters": parameters,
+        "versions": {"python": platform.python_version(), "fmpy": fmpy.__version__,
+                     "cosim": __version__},
+    }
+
+
+class _Slaves:
+    """Create one FmpySlave per component (each FMU file extracted once); free on exit."""
+
+    def __init__(self, system, models):
+        self.system, self.models = system, models
+
+    def __enter__(self):
+        import fmpy
+
+        from .slave import FmpySlave
+
+        self.dirs, self.slaves = {}, {}
+        try:
+            for name in self.system.components:
+                md = self.models[name]
+                if md.path not in self.dirs:
+                    self.dirs[md.path] = fmpy.extract(str(md.path), tempfile.mkdtemp(prefix="cosim_"))
+                slave = FmpySlave(name, md, self.dirs[md.path])
+                self.slaves[name] = slave
+                slave.instantiate()
+        except BaseException:
+            self.__exit__(None, None, None)
+            raise
+        return self.slaves
+
+    def __exit__(self, *exc):
+        for slave in self.slaves.values():
+            try:
+                slave.free()
+            except Exception:  # noqa: S110 - freeing the rest matters more
+                pass
+        for d in self.dirs.values():
+            shutil.rmtree(d, ignore_errors=True)
+        return False
+
+
+__all__ = ["Results", "load", "simulate", "CosimWarning", "CosimError"]

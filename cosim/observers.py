@@ -1,0 +1,137 @@
+"""Observers of a run: CSV + JSON sidecar, an in-memory recorder, a progress bar.
+
+An observer has three methods, called by :class:`cosim.execution.Execution`:
+``start(columns, units, meta)`` before the first sample, ``observe(t, values)`` at every
+communication point (``values`` is reused by the caller: copy it to keep it) and
+``finish(error)`` at the end, with the exception that ended the run or ``None``.
+"""
+from __future__ import annotations
+
+import json
+import sys
+import time as _time
+from pathlib import Path
+
+import numpy as np
+
+
+class Observer:
+    """Base observer: does nothing."""
+
+    def start(self, columns: list[str], units: dict[str, str], meta: dict) -> None:
+        pass
+
+    def observe(self, t: float, values: np.ndarray) -> None:
+        pass
+
+    def finish(self, error: BaseException | None) -> None:
+        pass
+
+
+class CsvRecorder(Observer):
+    """Write ``time`` and one column per variable AS THE RUN GOES, plus a JSON sidecar.
+
+    Rows are flushed at least every ``flush_interval`` seconds of wall time and at the
+    end, also when the run fails, so a failed run keeps what it computed. The sidecar
+    ``<file>.json`` holds each column's unit and the run's provenance (``meta``); after
+    the run it also says whether the run completed and, if not, why.
+    """
+
+    def __init__(self, path: str | Path, flush_interval: float = 0.5):
+        self.path = Path(path)
+        self.sidecar = self.path.with_suffix(".json")
+        self.flush_interval = flush_interval
+        self._file = None
+
+    def start(self, columns, units, meta):
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._file = open(self.path, "w", encoding="utf-8", newline="")
+        self._file.write(",".join(["time", *columns]) + "\n")
+        self._file.flush()
+        self._last_flush = _time.monotonic()
+        self._meta = {"columns": {"time": "s", **{c: units.get(c, "") for c in columns}},
+                      **meta}
+        self._write_sidecar(status="running")
+
+    def observe(self, t, values):
+        self._file.write(repr(float(t)) + "," + ",".join(map(repr, values.tolist())) + "\n")
+        now = _time.monotonic()
+        if now - self._last_flush > self.flush_interval:
+            self._file.flush()
+            self._last_flush = now
+
+    def finish(self, error):
+        if self._file is None:
+            return
+        self._file.close()
+        self._file = None
+        if error is None:
+            self._write_sidecar(status="completed")
+        else:
+            self._write_sidecar(status="failed", error=str(error))
+
+    def _write_sidecar(self, **extra):
+        self.sidecar.write_text(json.dumps({**self._meta, **extra}, indent=2, default=str) + "\n",
+                                encoding="utf-8")
+
+
+class MemoryRecorder(Observer):
+    """Keep every sample in memory; :attr:`data` is a NumPy structured array.
+
+    Fields are ``time`` and the column names (``"car.a_s"``), all float64.
+    """
+
+    def __init__(self, capacity: int = 1024):
+        self._capacity = capacity
+        self.columns: list[str] = []
+        self.units: dict[str, str] = {}
+        self.meta: dict = {}
+
+    def start(self, columns, units, meta):
+        self.columns, self.units, self.meta = list(columns), dict(units), dict(meta)
+        self._rows = np.empty((self._capacity, len(columns) + 1))
+        self._n = 0
+
+    def observe(self, t, values):
+        if self._n == len(self._rows):
+            self._rows = np.concatenate([self._rows, np.empty_like(self._rows)])
+        row = self._rows[self._n]
+        row[0] = t
+        row[1:] = values
+        self._n += 1
+
+    @property
+    def data(self) -> np.ndarray:
+        dtype = np.dtype([(name, np.float64) for name in ["time", *self.columns]])
+        out = np.empty(self._n, dtype=dtype)
+        for i, name in enumerate(dtype.names):
+            out[name] = self._rows[:self._n, i]
+        return out
+
+
+class ProgressBar(Observer):
+    """A tqdm bar over simulated time, only when ``stream`` (stderr) is a terminal."""
+
+    def __init__(self, stop: float, start: float = 0.0, stream=None):
+        self.stream = sys.stderr if stream is None else stream
+        self.start_time, self.stop = start, stop
+        self._bar = None
+
+    def start(self, columns, units, meta):
+        if not getattr(self.stream, "isatty", lambda: False)():
+            return
+        from tqdm import tqdm
+
+        self._bar = tqdm(total=self.stop - self.start_time, unit="s", file=self.stream,
+                         bar_format="{l_bar}{bar}| {n:.3f}/{total:.3f} s [{elapsed}<{remaining}]")
+        self._shown = self.start_time
+
+    def observe(self, t, values):
+        if self._bar is not None and t - self._shown >= 0.01 * (self.stop - self.start_time):
+            self._bar.update(t - self._shown)
+            self._shown = t
+
+    def finish(self, error):
+        if self._bar is not None:
+            self._bar.update(max(0.0, self.stop - self._shown) if error is None else 0.0)
+            self._bar.close()

@@ -1,0 +1,245 @@
+"""The slave layer: one FMU instance behind a small interface (libcosim's ``slave``).
+
+The algorithm talks to every FMU through :class:`Slave` only, so another host (an FMU in
+a child process, a remote one) can replace :class:`FmpySlave` later. Values move in
+*batches*: a batch is a fixed list of value references of one type with a preallocated
+NumPy value array; the algorithm creates its batches once and then only calls
+:meth:`Slave.get` / :meth:`Slave.set` on them. Method names mirror FMI 2.0
+(``fmi2DoStep`` -> :meth:`Slave.do_step`), so the standard documents the code.
+"""
+from __future__ import annotations
+
+import ctypes
+import shutil
+from abc import ABC, abstractmethod
+
+import numpy as np
+
+from .errors import FmuLoadError, SimulationError
+
+#: FMI 2.0 status codes (fmi2Functions.h)
+OK, WARNING, DISCARD, ERROR, FATAL, PENDING = range(6)
+_STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
+
+#: NumPy dtype holding each FMI type's values in a batch (fmi2Boolean is a C int)
+DTYPES = {"Real": np.float64, "Integer": np.int32, "Enumeration": np.int32,
+          "Boolean": np.int32}
+
+
+class Batch:
+    """A fixed list of value references of one FMI type and a preallocated value array.
+
+    ``values`` may be a view into a larger array owned by the caller (``out=``), so a
+    get writes straight into the master's buffer without a copy.
+    """
+
+    def __init__(self, type_: str, vrs, out: np.ndarray | None = None):
+        self.type = type_
+        self.vrs = np.ascontiguousarray(vrs, dtype=np.uint32)
+        dtype = DTYPES[type_]
+        if out is None:
+            out = np.zeros(len(self.vrs), dtype=dtype)
+        if out.dtype != dtype or not out.flags.c_contiguous or len(out) != len(self.vrs):
+            raise ValueError("batch buffer must be a contiguous array of the batch's dtype")
+        self.values = out
+        self.handle = None  # the host's cached form (ctypes pointers for FmpySlave)
+
+    def __len__(self) -> int:
+        return len(self.vrs)
+
+
+class Slave(ABC):
+    """One FMU instance. Every method raises :class:`SimulationError` on error/discard."""
+
+    name: str
+
+    @abstractmethod
+    def instantiate(self) -> None: ...
+
+    @abstractmethod
+    def setup_experiment(self, start: float, stop: float | None = None,
+                         tolerance: float | None = None) -> None: ...
+
+    @abstractmethod
+    def enter_initialization_mode(self) -> None: ...
+
+    @abstractmethod
+    def exit_initialization_mode(self) -> None: ...
+
+    @abstractmethod
+    def batch(self, type_: str, vrs, out: np.ndarray | None = None) -> Batch:
+        """A batch for ``vrs`` of FMI type ``type_``, prepared for fast get/set."""
+
+    @abstractmethod
+    def get(self, batch: Batch) -> None:
+        """Read the batch's variables into ``batch.values``."""
+
+    @abstractmethod
+    def set(self, batch: Batch) -> None:
+        """Write ``batch.values`` to the batch's variables."""
+
+    @abstractmethod
+    def set_string(self, vrs, values) -> None: ...
+
+    @abstractmethod
+    def do_step(self, t: float, h: float) -> None:
+        """``fmi2DoStep(t, h)``: advance from communication point ``t`` by ``h`` (s)."""
+
+    @abstractmethod
+    def get_state(self) -> object: ...
+
+    @abstractmethod
+    def set_state(self, state: object) -> None: ...
+
+    @abstractmethod
+    def free_state(self, state: object) -> None: ...
+
+    @abstractmethod
+    def terminate(self) -> None: ...
+
+    @abstractmethod
+    def free(self) -> None:
+        """Free the instance and every resource it holds; safe to call twice."""
+
+
+class FmpySlave(Slave):
+    """An FMI 2.0 co-simulation FMU in this process, over :class:`fmpy.fmi2.FMU2Slave`.
+
+    fmpy's ``getReal``/``setReal`` build ctypes arrays and lists on every call; here
+    each batch keeps its ctypes pointers, and the raw ``fmi2GetReal``/``fmi2SetReal``/
+    ``fmi2DoStep`` entry points are called directly with their status checked here,
+    so that a failure names the component and the time.
+
+    Parameters
+    ----------
+    name : str
+        The component (instance) name, used in every error message.
+    md : cosim.modeldesc.ModelDescription
+        The FMU's model description.
+    unzip_dir : str or None
+        Where the FMU is extracted; extracted here (and removed by :meth:`free`) if None.
+    """
+
+    def __init__(self, name: str, md, unzip_dir: str | None = None):
+        import fmpy
+        from fmpy.fmi2 import FMU2Slave
+
+        self.name = name
+        self.md = md
+        self.time = None  # the last communication point, for error messages
+        self._own_dir = unzip_dir is None
+        try:
+            self._dir = fmpy.extract(str(md.path)) if unzip_dir is None else unzip_dir
+            self._fmu = FMU2Slave(guid=md.guid, unzipDirectory=self._dir,
+                                  modelIdentifier=md.model_identifier, instanceName=name)
+        except Exception as exc:  # fmpy raises bare Exception for a missing binary
+            self._cleanup_dir()
+            raise FmuLoadError(f"component {name!r} ({md.path.name}): cannot load: {exc}") from None
+        f = self._fmu._functions
+        self._get = {"Real": f["fmi2GetReal"], "Integer": f["fmi2GetInteger"],
+                     "Enumeration": f["fmi2GetInteger"], "Boolean": f["fmi2GetBoolean"]}
+        self._set = {"Real": f["fmi2SetReal"], "Integer": f["fmi2SetInteger"],
+                     "Enumeration": f["fmi2SetInteger"], "Boolean": f["fmi2SetBoolean"]}
+        self._do_step = f["fmi2DoStep"]
+        self._c = None
+        self._instantiated = False
+        self._freed = False
+
+    # -- status ----------------------------------------------------------------------
+    def _check(self, status: int, what: str) -> None:
+        if status > WARNING:
+            at = "" if self.time is None else f" at t = {self.time:.9g} s"
+            raise SimulationError(f"component {self.name!r}: {what} returned "
+                                  f"{_STATUS[status] if status < 6 else status}{at}")
+
+    def _call(self, what: str, fn, *args) -> None:
+        """Call an fmpy wrapper that raises on error, and turn that into our error."""
+        from fmpy.fmi1 import FMICallException
+
+        try:
+            status = fn(*args)
+        except FMICallException as exc:
+            status = exc.status
+        if isinstance(status, int):
+            self._check(status, what)
+
+    # -- life cycle ------------------------------------------------------------------
+    def instantiate(self) -> None:
+        try:
+            self._fmu.instantiate()
+        except Exception as exc:
+            raise SimulationError(f"component {self.name!r}: fmi2Instantiate failed ({exc})") from None
+        self._c = self._fmu.component
+        self._instantiated = True
+
+    def setup_experiment(self, start, stop=None, tolerance=None) -> None:
+        self.time = start
+        self._call("fmi2SetupExperiment", self._fmu.setupExperiment, tolerance, start, stop)
+
+    def enter_initialization_mode(self) -> None:
+        self._call("fmi2EnterInitializationMode", self._fmu.enterInitializationMode)
+
+    def exit_initialization_mode(self) -> None:
+        self._call("fmi2ExitInitializationMode", self._fmu.exitInitializationMode)
+
+    def terminate(self) -> None:
+        self._call("fmi2Terminate", self._fmu.terminate)
+
+    def free(self) -> None:
+        if self._freed:
+            return
+        self._freed = True
+        try:
+            if self._instantiated:
+                self._fmu.fmi2FreeInstance(self._c)
+            self._fmu.freeLibrary()
+        finally:
+            self._cleanup_dir()
+
+    def _cleanup_dir(self) -> None:
+        if self._own_dir and getattr(self, "_dir", None):
+            shutil.rmtree(self._dir, ignore_errors=True)
+
+    # -- values ----------------------------------------------------------------------
+    def batch(self, type_, vrs, out=None) -> Batch:
+        b = Batch(type_, vrs, out)
+        ctype = ctypes.c_double if type_ == "Real" else ctypes.c_int
+        b.handle = (b.vrs.ctypes.data_as(ctypes.POINTER(ctypes.c_uint)), len(b.vrs),
+                    b.values.ctypes.data_as(ctypes.POINTER(ctype)))
+        return b
+
+    def get(self, batch: Batch) -> None:
+        vr, n, values = batch.handle
+        status = self._get[batch.type](self._c, vr, n, values)
+        if status > WARNING:
+            self._check(status, f"fmi2Get{batch.type}")
+
+    def set(self, batch: Batch) -> None:
+        vr, n, values = batch.handle
+        status = self._set[batch.type](self._c, vr, n, values)
+        if status > WARNING:
+            self._check(status, f"fmi2Set{batch.type}")
+
+    def set_string(self, vrs, values) -> None:
+        self._call("fmi2SetString", self._fmu.setString, list(vrs), list(values))
+
+    def do_step(self, t: float, h: float) -> None:
+        self.time = t
+        status = self._do_step(self._c, t, h, 1)
+        if status > WARNING:
+            self._check(status, f"fmi2DoStep(h = {h:.9g} s)")
+
+    # -- state -----------------------------------------------------------------------
+    def get_state(self):
+        if not self.md.can_get_and_set_state:
+            raise SimulationError(f"component {self.name!r}: FMU cannot get/set its state")
+        try:
+            return self._fmu.getFMUstate()
+        except Exception as exc:
+            raise SimulationError(f"component {self.name!r}: fmi2GetFMUstate failed ({exc})") from None
+
+    def set_state(self, state) -> None:
+        self._call("fmi2SetFMUstate", self._fmu.setFMUstate, state)
+
+    def free_state(self, state) -> None:
+        self._call("fmi2FreeFMUstate", self._fmu.freeFMUstate, state)
