@@ -297,10 +297,17 @@ class UnitSlave(Fmi2Slave):
         except UnitError as e:
             self.log(str(e), Fmi2Status.error)
             raise
+        except ValueError as e:
+            self.log(f"{self.instance_name}: {e}", Fmi2Status.error)
+            raise
 
     def do_step(self, current_time, step_size):
-        self._sync()
-        self.advance(current_time, step_size)
+        try:
+            self._sync()
+            self.advance(current_time, step_size)
+        except ValueError as e:   # the models' one-line errors (bad input, parameter)
+            self.log(f"{self.instance_name}: {e}", Fmi2Status.error)
+            raise
         self.time = current_time + step_size
         self._dirty = True
         return True
