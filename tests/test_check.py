@@ -1,0 +1,178 @@
+"""The system check (cosim/inspect.py): resolution, composition, refusals, reports.
+
+``resolve`` reads only model descriptions, so these tests use FMU archives that hold
+just a hand-written ``modelDescription.xml`` (fmpy reads them like any FMU).
+"""
+import zipfile
+
+import pytest
+
+from cosim import inspect, ssp
+from cosim.errors import FmuLoadError, IncompatibleConnectionError, SystemDescriptionError
+from cosim.system import System, Unit
+
+UNITS = ('<Unit name="mm"><BaseUnit m="1" factor="0.001"/></Unit>'
+         '<Unit name="m"><BaseUnit m="1"/></Unit>'
+         '<Unit name="N"><BaseUnit kg="1" m="1" s="-2"/></Unit>'
+         '<Unit name="degC"><BaseUnit K="1" offset="273.15"/></Unit>'
+         '<Unit name="K"><BaseUnit K="1"/></Unit>')
+
+
+def make_fmu(path, name, variables, units=UNITS, can_state=False):
+    """A description-only FMU; ``variables`` are (name, causality, type, unit, start)."""
+    sv, outputs = [], []
+    for i, (n, causality, type_, unit, start) in enumerate(variables, 1):
+        attrs = (f' unit="{unit}"' if unit else "") + (f' start="{start}"' if start is not None else "")
+        variability = "tunable" if causality == "parameter" else "continuous" if type_ == "Real" else "discrete"
+        initial = ' initial="exact"' if causality == "parameter" else ""
+        sv.append(f'<ScalarVariable name="{n}" valueReference="{i}" causality="{causality}" '
+                  f'variability="{variability}"{initial}><{type_}{attrs}/></ScalarVariable>')
+        if causality == "output":
+            outputs.append(f'<Unknown index="{i}"/>')
+    xml = (f'<?xml version="1.0" encoding="UTF-8"?><fmiModelDescription fmiVersion="2.0" '
+           f'modelName="{name}" guid="{{0}}"><CoSimulation modelIdentifier="{name}" '
+           f'canHandleVariableCommunicationStepSize="true" '
+           f'canGetAndSetFMUstate="{"true" if can_state else "false"}"/>'
+           + (f"<UnitDefinitions>{units}</UnitDefinitions>" if units else "")
+           + f'<ModelVariables>{"".join(sv)}</ModelVariables><ModelStructure><Outputs>'
+           f'{"".join(outputs)}</Outputs></ModelStructure></fmiModelDescription>')
+    with zipfile.ZipFile(path, "w") as zf:
+        zf.writestr("modelDescription.xml", xml)
+    return path
+
+
+@pytest.fixture
+def fmus(tmp_path):
+    """Source S (outputs in several units) and sink D (inputs in SI)."""
+    make_fmu(tmp_path / "S.fmu", "S", [
+        ("y_mm", "output", "Real", "mm", None), ("y_degC", "output", "Real", "degC", None),
+        ("y_N", "output", "Real", "N", None), ("y_bare", "output", "Real", None, None),
+        ("flag", "output", "Boolean", None, None), ("u_s", "input", "Real", "m", "0")])
+    make_fmu(tmp_path / "D.fmu", "D", [
+        ("u_m", "input", "Real", "m", "0"), ("u_K", "input", "Real", "K", "0"),
+        ("u_bare", "input", "Real", None, "0"), ("u_int", "input", "Integer", None, "0"),
+        ("k", "parameter", "Real", "m", "1"), ("y", "output", "Real", "m", None)], can_state=True)
+    return tmp_path
+
+
+def system(tmp_path, *connections, **kw):
+    s = System("t")
+    s.add_component("s", str(tmp_path / "S.fmu"))
+    s.add_component("d", str(tmp_path / "D.fmu"))
+    for a, b in connections:
+        s.connect(a, b, **kw)
+    return s
+
+
+def test_unit_conversion_then_linear_transformation(fmus):
+    # 50 mm -> 0.05 m (units first, SSP order), then 2 * 0.05 + 1 = 1.1
+    r = inspect.resolve(system(fmus, ("s.y_mm", "d.u_m"), factor=2.0, offset=1.0))
+    r.raise_if_errors()
+    (c,) = r.connections
+    assert c.factor * 50.0 + c.offset == pytest.approx(1.1, rel=1e-14)
+    assert (c.factor, c.offset) == pytest.approx((0.002, 1.0), rel=1e-14)
+    assert "mm -> m" in c.note and "LinearTransformation" in c.note
+
+
+def test_offset_unit_composed_with_transformation(fmus):
+    # 20 degC -> 293.15 K, then 0.5 * 293.15 - 3 = 143.575
+    r = inspect.resolve(system(fmus, ("s.y_degC", "d.u_K"), factor=0.5, offset=-3.0))
+    (c,) = r.connections
+    assert c.factor * 20.0 + c.offset == pytest.approx(143.575, rel=1e-14)
+
+
+def test_suppress_unit_conversion_leaves_only_the_transformation(fmus):
+    r = inspect.resolve(system(fmus, ("s.y_mm", "d.u_m"), factor=3.0, offset=0.5,
+                               suppress_unit_conversion=True))
+    (c,) = r.connections
+    assert (c.factor, c.offset) == (3.0, 0.5)
+
+
+def test_ssd_unit_definition_and_connector_unit_used_when_fmu_has_none(fmus):
+    s = system(fmus, ("s.y_bare", "d.u_m"))
+    s.units["cm"] = Unit("cm", (0, 1, 0, 0, 0, 0, 0, 0), 0.01)
+    from cosim.system import Connector
+    s.components["s"].connectors["y_bare"] = Connector("y_bare", "output", "Real", "cm")
+    (c,) = inspect.resolve(s).connections
+    assert c.factor == pytest.approx(0.01, rel=1e-15)
+
+
+@pytest.mark.parametrize("start, end, exc, pattern", [
+    ("x.y_mm", "d.u_m", SystemDescriptionError, "unknown component 'x'"),
+    ("s.nope", "d.u_m", SystemDescriptionError, "has no variable 'nope'"),
+    ("s.y_mm", "d.y", IncompatibleConnectionError, "d.y is an output; connect an output"),
+    ("s.u_s", "d.u_m", IncompatibleConnectionError, "s.u_s is an input to d.u_m is an input"),
+    ("s.flag", "d.u_bare", IncompatibleConnectionError, "type mismatch, Boolean to Real"),
+    ("s.y_N", "d.u_m", IncompatibleConnectionError, "incompatible units 'N'"),
+])
+def test_refusals_name_the_connection(fmus, start, end, exc, pattern):
+    r = inspect.resolve(system(fmus, (start, end)))
+    assert len(r.errors) == 1 and pattern in r.errors[0]
+    assert f"{start} -> {end}" in r.errors[0] and "\n" not in r.errors[0]
+    with pytest.raises(exc):
+        r.raise_if_errors()
+
+
+def test_two_sources_into_one_input_refused(fmus):
+    r = inspect.resolve(system(fmus, ("s.y_mm", "d.u_m"), ("s.y_bare", "d.u_m")))
+    assert len(r.errors) == 1 and "d.u_m has two sources" in r.errors[0]
+    with pytest.raises(IncompatibleConnectionError):
+        r.raise_if_errors()
+
+
+def test_missing_fmu_under_build_fmus_says_run_cosim_build(tmp_path):
+    s = System("t", source_file=tmp_path / "examples" / "x.ssd")
+    s.add_component("road", "../build/fmus/Road.fmu")
+    r = inspect.resolve(s)
+    assert len(r.errors) == 1 and r.errors[0].endswith("run `cosim build` first")
+    assert "component 'road'" in r.errors[0]
+    with pytest.raises(FmuLoadError):
+        r.raise_if_errors()
+
+
+def test_unconnected_input_warns_unless_bound(fmus):
+    s = system(fmus, ("s.y_mm", "d.u_m"))
+    warned = {w.split()[1] for w in inspect.resolve(s).warnings}
+    assert warned == {"s.u_s", "d.u_K", "d.u_bare", "d.u_int"}
+    s.components["d"].parameters.update(u_K=300.0, u_bare=0.0, u_int=0)
+    warned = {w.split()[1] for w in inspect.resolve(s).warnings}
+    assert warned == {"s.u_s"}
+
+
+def test_parameter_with_unit_converted_into_fmu_unit(fmus):
+    s = system(fmus)
+    s.components["d"].parameters["k"] = 250.0
+    s.components["d"].parameter_units["k"] = "mm"
+    assert inspect.resolve(s).ok
+    assert s.components["d"].parameters["k"] == pytest.approx(0.25, rel=1e-15)
+
+
+def test_check_text_lists_conversion_and_capabilities(fmus):
+    r = inspect.resolve(system(fmus, ("s.y_mm", "d.u_m")))
+    text = inspect.check_text(r)
+    assert "s.y_mm -> d.u_m  output -> input  Real  mm -> m" in text
+    assert "x 0.001" in text
+    assert "canHandleVariableCommunicationStepSize yes" in text
+    assert "iterated without rollback" in text and "through s" in text  # only D can save state
+
+
+def test_info_text_of_fmu_lists_variables(fmus):
+    text = inspect.info_text(fmus / "S.fmu")
+    assert "y_mm" in text and "mm" in text and "canGetAndSetFMUstate: no" in text
+
+
+def test_export_ssp_is_read_by_fmpy_with_fmus_inside(fmus, tmp_path):
+    from fmpy.ssp.ssd import read_ssd
+
+    ssd = ssp.write(system(fmus, ("s.y_mm", "d.u_m"), factor=2.0), tmp_path / "sys" / "t.ssd")
+    out = inspect.export_ssp(ssd, tmp_path / "t.ssp")
+    with zipfile.ZipFile(out) as zf:
+        assert sorted(zf.namelist()) == ["SystemStructure.ssd", "resources/D.fmu", "resources/S.fmu"]
+    theirs = read_ssd(str(out), validate=True)  # fmpy's own reader and validation
+    assert {c.source for c in theirs.system.elements} == {"resources/S.fmu", "resources/D.fmu"}
+    (conn,) = theirs.system.connections
+    assert (conn.startElement, conn.startConnector, conn.endElement, conn.endConnector) == \
+        ("s", "y_mm", "d", "u_m")
+    again = ssp.read(out)
+    assert again.components["s"].connectors["y_mm"].unit == "mm" and "mm" in again.units
+    assert inspect.resolve(again).connections[0].factor == pytest.approx(0.002)
