@@ -1,0 +1,200 @@
+"""SSP reading and writing (cosim/ssp.py, cosim/sspwrite.py) and the example systems."""
+import zipfile
+from fractions import Fraction
+from pathlib import Path
+
+import pytest
+from lxml import etree
+
+from cosim import inspect, ssp
+from cosim.errors import SystemDescriptionError
+from cosim.system import System, Unit
+
+ROOT = Path(__file__).resolve().parent.parent
+EXAMPLES = ROOT / "examples"
+HEAD = ('<?xml version="1.0" encoding="UTF-8"?>\n<ssd:SystemStructureDescription '
+        f'xmlns:ssd="{ssp.SSD_NS}" xmlns:ssc="{ssp.SSC_NS}" xmlns:ssv="{ssp.SSV_NS}" '
+        'version="1.0" name="t">\n')
+
+
+def sample(tmp_path) -> System:
+    for name in ("A", "B"):
+        (tmp_path / f"{name}.fmu").write_bytes(b"not inspected here")
+    s = System("t", start_time=0.5, stop_time=2.0, step=0.001, description="sample")
+    s.units["mm"] = Unit("mm", (0, 1, 0, 0, 0, 0, 0, 0), 1e-3)
+    s.units["degC"] = Unit("degC", (0, 0, 0, 0, 1, 0, 0, 0), 1.0, 273.15)
+    s.add_component("a", str(tmp_path / "A.fmu"), rate=Fraction(1, 4),
+                    parameters={"x": 0.1, "n": 3, "on": True, "kind": "bump"})
+    s.components["a"].parameter_units["x"] = "mm"
+    s.add_component("b", str(tmp_path / "B.fmu"), rate=2)
+    s.connect("a.y", "b.u", factor=2.5, offset=-1e-3)
+    s.connect("a.z", "b.w", suppress_unit_conversion=True)
+    return s
+
+
+def same(a: System, b: System):
+    assert (a.name, a.start_time, a.stop_time, a.step, a.description) == \
+        (b.name, b.start_time, b.stop_time, b.step, b.description)
+    assert a.units == b.units
+    assert a.connections == b.connections
+    assert a.components.keys() == b.components.keys()
+    for name, ca in a.components.items():
+        cb = b.components[name]
+        assert (ca.path.resolve().name, ca.parameters, ca.parameter_units, ca.rate) == \
+            (cb.path.resolve().name, cb.parameters, cb.parameter_units, cb.rate)
+        assert all(type(ca.parameters[k]) is type(v) for k, v in cb.parameters.items())
+
+
+def test_round_trip_ssd(tmp_path):
+    s = sample(tmp_path)
+    back = ssp.read(ssp.write(s, tmp_path / "sys" / "t.ssd"))
+    same(s, back)
+    assert back.components["a"].source == "../A.fmu"
+    assert back.components["a"].path == (tmp_path / "A.fmu").resolve()
+
+
+def test_round_trip_ssp_archive_holds_the_fmus(tmp_path):
+    s = sample(tmp_path)
+    out = ssp.write(s, tmp_path / "t.ssp")
+    with zipfile.ZipFile(out) as zf:
+        assert set(zf.namelist()) == {"SystemStructure.ssd", "resources/A.fmu", "resources/B.fmu"}
+    back = ssp.read(out)
+    same(s, back)
+    assert back.components["b"].path.read_bytes() == b"not inspected here"
+    assert back.components["b"].source == "resources/B.fmu"
+
+
+def test_written_file_is_read_by_fmpy_independently(tmp_path):
+    from fmpy.ssp.ssd import read_ssd
+
+    theirs = read_ssd(str(ssp.write(sample(tmp_path), tmp_path / "t.ssp")), validate=True)
+    assert [e.name for e in theirs.system.elements] == ["a", "b"]
+    assert [(c.startElement, c.startConnector, c.endElement, c.endConnector)
+            for c in theirs.system.connections] == [("a", "y", "b", "u"), ("a", "z", "b", "w")]
+
+
+def write_ssd(tmp_path, body, name="t.ssd"):
+    path = tmp_path / name
+    path.write_text(HEAD + body + "</ssd:SystemStructureDescription>\n")
+    return path
+
+
+def test_xsd_rejection_is_one_line_naming_file_and_line(tmp_path):
+    path = write_ssd(tmp_path, '<ssd:System name="s"><ssd:Connections>\n'
+                     '<ssd:Connection startElement="a" startConnector="y" endElement="b"/>\n'
+                     '</ssd:Connections></ssd:System>\n')
+    with pytest.raises(SystemDescriptionError) as info:
+        ssp.read(path)
+    msg = str(info.value)
+    assert msg.startswith(f"{path}:4: ") and "endConnector" in msg and "\n" not in msg
+    assert "SystemStructureDescription.xsd" in msg
+
+
+def test_unknown_element_and_bad_xml_refused(tmp_path):
+    bad = write_ssd(tmp_path, '<ssd:System name="s"><ssd:Wires/></ssd:System>\n')
+    with pytest.raises(SystemDescriptionError, match=r":3: .*ssd:Wires"):
+        ssp.read(bad)
+    broken = tmp_path / "broken.ssd"
+    broken.write_text(HEAD + "<ssd:System name='s'>\n")
+    with pytest.raises(SystemDescriptionError, match="not well-formed XML"):
+        ssp.read(broken)
+
+
+SSV = (f'<?xml version="1.0"?>\n<ssv:ParameterSet xmlns:ssv="{ssp.SSV_NS}" version="1.0" name="p">'
+       '<ssv:Parameters>{}</ssv:Parameters></ssv:ParameterSet>\n')
+
+
+def param(name, type_, value, unit=None):
+    u = f' unit="{unit}"' if unit else ""
+    return f'<ssv:Parameter name="{name}"><ssv:{type_} value="{value}"{u}/></ssv:Parameter>'
+
+
+def test_ssv_bindings_inline_file_prefix_and_precedence(tmp_path):
+    (tmp_path / "comp.ssv").write_text(SSV.format(
+        param("k", "Real", "1.5", "mm") + param("n", "Integer", "4") + param("m", "Real", "7")))
+    (tmp_path / "sys.ssv").write_text(SSV.format(param("k", "Real", "9")))
+    inline = SSV.split("\n", 1)[1].format(param("m", "Real", "2") + param("on", "Boolean", "true"))
+    path = write_ssd(tmp_path, f'''<ssd:System name="s"><ssd:ParameterBindings>
+  <ssd:ParameterBinding source="sys.ssv" prefix="c."/></ssd:ParameterBindings>
+  <ssd:Elements><ssd:Component name="c" source="C.fmu"><ssd:ParameterBindings>
+    <ssd:ParameterBinding source="comp.ssv"/>
+    <ssd:ParameterBinding><ssd:ParameterValues>{inline}</ssd:ParameterValues></ssd:ParameterBinding>
+  </ssd:ParameterBindings></ssd:Component></ssd:Elements></ssd:System>
+''')
+    c = ssp.read(path).components["c"]
+    # the system level wins over the component (k), the later binding over the earlier (m)
+    assert c.parameters == {"k": 9.0, "n": 4, "m": 2.0, "on": True}
+    assert c.parameter_units == {}  # the winning k has no unit
+    (tmp_path / "extra.ssv").write_text(SSV.format(param("c.n", "Integer", "5") + param("c.x", "Real", "3", "mm")))
+    c = ssp.read(path, parameter_sets=[tmp_path / "extra.ssv"]).components["c"]
+    assert c.parameters["n"] == 5 and c.parameter_units == {"x": "mm"}
+
+
+def test_ssv_naming_no_component_refused(tmp_path):
+    (tmp_path / "bad.ssv").write_text(SSV.format(param("car.k", "Real", "1")))
+    path = write_ssd(tmp_path, '<ssd:System name="s"><ssd:Elements><ssd:Component name="c" '
+                     'source="C.fmu"/></ssd:Elements></ssd:System>\n')
+    with pytest.raises(SystemDescriptionError, match=r"bad.ssv: parameter 'car.k' names no component"):
+        ssp.read(path, parameter_sets=[tmp_path / "bad.ssv"])
+
+
+def test_osp_step_annotations_read_when_ours_absent(tmp_path):
+    path = write_ssd(tmp_path, f'''<ssd:System name="s"><ssd:Elements>
+<ssd:Component name="c" source="C.fmu"><ssd:Annotations><ssc:Annotation type="com.opensimulationplatform">
+<osp:StepSizeHint xmlns:osp="{ssp.OSP_NS}" value="0.004"/></ssc:Annotation></ssd:Annotations></ssd:Component>
+</ssd:Elements></ssd:System>
+<ssd:DefaultExperiment stopTime="1"><ssd:Annotations><ssc:Annotation type="com.opensimulationplatform">
+<osp:Algorithm xmlns:osp="{ssp.OSP_NS}"><osp:FixedStepAlgorithm baseStepSize="0.001"/></osp:Algorithm>
+</ssc:Annotation></ssd:Annotations></ssd:DefaultExperiment>
+''')
+    s = ssp.read(path)
+    assert s.step == 0.001 and s.stop_time == 1.0 and s.components["c"].rate == 4
+
+
+# -- the example systems ------------------------------------------------------------
+
+QUARTER = {"road": "Road", "tyre": "Tyre", "car": "QuarterCar", "lqr": "LqrQuarterCar",
+           "controller": "PressureController", "actuator": "PneumaticActuator",
+           "reservoir": "Reservoir"}
+HALF = {"manoeuvre": "Manoeuvre", "car": "HalfCarRoll", "lqr": "LqrHalfCar",
+        "controller_r": "PressureController", "controller_l": "PressureController",
+        "actuator_r": "PneumaticActuator", "actuator_l": "PneumaticActuator",
+        "reservoir": "Reservoir"}
+CONTROLLED = {"controller", "actuator", "controller_r", "controller_l", "actuator_r", "actuator_l",
+              "reservoir"}
+EXAMPLE_NAMES = [f"{car}_{kind}" for car in ("quarter_car", "half_car")
+                 for kind in ("passive", "lqr", "pneumatic")]
+
+
+@pytest.mark.parametrize("name", EXAMPLE_NAMES)
+def test_example_valid_and_named_per_interfaces(name):
+    path = EXAMPLES / f"{name}.ssd"
+    schema = etree.XMLSchema(etree.parse(str(ssp._SCHEMA_DIR / "SystemStructureDescription.xsd")))
+    assert schema.validate(etree.parse(str(path))), schema.error_log
+    s = ssp.read(path)
+    table = QUARTER if name.startswith("quarter") else HALF
+    expected = set(table)
+    if name.endswith("passive"):
+        expected -= CONTROLLED | {"lqr"}
+    elif name.endswith("lqr"):
+        expected -= CONTROLLED
+    assert set(s.components) == expected
+    for comp in s.components.values():
+        assert comp.source == f"../build/fmus/{table[comp.name]}.fmu"
+    fast = {c.name for c in s.components.values() if c.rate == Fraction(1, 4)}
+    assert fast == {n for n in expected if n.startswith(("controller", "actuator"))}
+    assert s.step == 0.001 and all(c.rate in (1, Fraction(1, 4)) for c in s.components.values())
+    if name == "quarter_car_pneumatic":
+        assert s.components["reservoir"].parameters == {"m_dot_2": 0.0}
+    ends = [c.end for c in s.connections]
+    assert len(ends) == len(set(ends))  # one source per input
+
+
+@pytest.mark.parametrize("name", EXAMPLE_NAMES)
+def test_example_resolves_against_built_fmus(name):
+    s = ssp.read(EXAMPLES / f"{name}.ssd")
+    if not all(c.path.is_file() for c in s.components.values()):
+        pytest.skip("FMUs not built (run `cosim build`)")
+    report = inspect.resolve(s)
+    assert report.errors == []
+    assert not [w for w in report.warnings if w.startswith("input")]
