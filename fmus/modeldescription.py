@@ -106,6 +106,8 @@ def _unit_definitions(parent, variables):
     unknown = [u for u in used if u not in UNIT_DEFINITIONS]
     if unknown:
         raise KeyError(f"fmus.modeldescription: no definition for unit(s) {unknown}")
+    if not used:
+        return
     defs = ET.SubElement(parent, "UnitDefinitions")
     for name in used:
         exps = UNIT_DEFINITIONS[name]
