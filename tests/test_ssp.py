@@ -184,6 +184,8 @@ def test_example_valid_and_named_per_interfaces(name):
     fast = {c.name for c in s.components.values() if c.rate == Fraction(1, 4)}
     assert fast == {n for n in expected if n.startswith(("controller", "actuator"))}
     assert s.step == 0.001 and all(c.rate in (1, Fraction(1, 4)) for c in s.components.values())
+    if name.startswith("half_car"):
+        assert s.components["manoeuvre"].parameters["kind"] == "dlc"  # models/manoeuvre.py KINDS
     if name == "quarter_car_pneumatic":
         assert s.components["reservoir"].parameters == {"m_dot_2": 0.0}
     ends = [c.end for c in s.connections]
