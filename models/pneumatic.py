@@ -245,12 +245,15 @@ class Actuator:
     Integrator: adaptive Dormand–Prince 5(4) sub-steps with the local error estimate of
     every accepted sub-step held below ``atol + rtol·|p|`` (defaults 1e-3 Pa and 1e-9,
     i.e. about 2e-3 Pa at 1 MPa), the sub-step size carried from one call to the next.
-    The flow law is dissipative in p, so the error over a communication step stays of
-    the order of the sum of those local errors; the stated and tested bound is
-    ``|p − p_exact| <= 1e-7·p + 0.1 Pa`` over the test runs, against scipy's
-    ``solve_ivp`` at rtol 1e-10, through fills, vents and equilibria, at 1 ms and 10 ms.
-    The sub-steps shrink automatically where the √(1 − r) flow law has its infinite
-    slope (chamber reaching atmosphere or supply pressure).
+    The flow terms are dissipative in p (only the volume term, ``γ|V̇|/V``, can grow an
+    error), so the error over a communication step stays of the order of the sum of
+    those local errors. Stated and tested bound: ``|p − p_exact| <= 1e-7·p + 0.1 Pa``
+    over 0.2 s of fills, vents to atmosphere and regulator equilibria, moving or rigid,
+    at 1 ms and 10 ms steps, against scipy's ``solve_ivp`` (DOP853, rtol 1e-10); the
+    worst measured is 0.03 Pa. The sub-steps shrink automatically where the √(1 − r)
+    flow law has its infinite slope (chamber reaching atmosphere or supply pressure);
+    a sub-step below 1e-12 s is accepted as is. Cost: about one sub-step (7 model
+    evaluations) per 1 ms step, ≈ 0.4 s for 20 s of simulated time in CPython.
 
     Parameters
     ----------
@@ -273,6 +276,8 @@ class Actuator:
     def __init__(self, params, p0=None, *, atol=1e-3, rtol=1e-9):
         self.params = params
         self.p = params.p_atm + params.p_bias if p0 is None else float(p0)
+        if not self.p > 0.0:
+            raise ValueError(f"PneumaticActuator: initial pressure p0 must be > 0 Pa, got {p0!r}")
         self.m_dot = 0.0
         self.m_vented = 0.0
         self.atol = atol
@@ -328,6 +333,8 @@ class Actuator:
         h : float
             Step, s (> 0).
         """
+        if not h > 0.0:
+            raise ValueError(f"PneumaticActuator: step h must be > 0 s, got {h!r}")
         if not p_supply > 0.0:
             raise ValueError(f"PneumaticActuator: p_supply must be > 0 Pa, got {p_supply!r}")
         chamber_volume(self.params, defl)
@@ -345,7 +352,7 @@ class Actuator:
         while s < h:
             hh = h - s if s + hs >= h * (1.0 - 1e-12) else hs
             res = self._dp54(s, pb, k1, hh)
-            if res is None:                 # a stage left p > 0: shrink and retry
+            if res is None:                 # a stage went to p <= 0: shrink and retry
                 hs = hh * 0.25
                 continue
             p_new, k7, err, dm_in, dm_out = res
