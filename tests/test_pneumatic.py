@@ -174,7 +174,6 @@ def reference(p0, schedule, h, ps):
 def cases(h):
     n = int(round(0.2 / h))
     defl, rate = motion(n, h, 0.02, 2.0, consistent=True)
-    still = np.zeros(n)
     v_eq = (PAR.p_atm + PAR.p_bias - PATM) / 90e3             # regulator equilibrium
     t = np.arange(n) * h
     return {
@@ -183,7 +182,8 @@ def cases(h):
         "through_equilibrium": [(v_eq + 0.8 * math.sin(2 * np.pi * 7 * tk), d, r)
                                 for tk, d, r in zip(t, defl, rate)],
         "moving_fill": [(7.0, d, r) for d, r in zip(defl, rate)],
-    } | {"rigid_vent": [(2.0, s, s) for s in still]}
+        "rigid_vent": [(2.0, 0.0, 0.0)] * n,
+    }
 
 
 @pytest.mark.parametrize("h", [1e-3, 1e-2])
