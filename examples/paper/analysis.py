@@ -1,0 +1,150 @@
+"""Numbers of the report, computed from the co-simulation results (PHYSICS.md §7).
+
+Every function takes the result dicts of :mod:`examples.paper.runner` (``"time"`` and
+``"component.variable"`` arrays) and returns plain floats, so the report text never
+holds a typed-in number.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from models import metrics
+from models.pneumatic import PneumaticParams
+from models.tyre import TyreParams
+
+from . import freqresp
+
+#: Air density at the reference state (P_ATM, T0), kg/m³: to quote air used as free air.
+_PP = PneumaticParams()
+RHO_FREE_AIR = _PP.p_atm / (_PP.R * _PP.T0)
+
+
+def _dt(res):
+    t = res["time"]
+    return float(np.median(np.diff(t)))
+
+
+def ride_metrics(res, skip):
+    """Ride and road-holding figures of one ISO 8608 run of the quarter car.
+
+    Parameters
+    ----------
+    res : dict
+        Results with ``car.a_s`` (m/s²), ``car.defl`` (m), ``tyre.F_tyre`` (N).
+    skip : float
+        Leading time left out (the road's fade-in), s; the Wk filter runs over the
+        whole record so that its own start-up is left out too.
+
+    Returns
+    -------
+    dict
+        ``aw`` Wk-weighted RMS and ``a_rms`` unweighted RMS of z̈s (m/s²), ``vdv``
+        (m/s^1.75), ``travel_rms``/``travel_peak`` of zs − zu (m), ``dtl`` dynamic tyre
+        load coefficient (-), ``lift_off`` time without contact (s).
+    """
+    dt = _dt(res)
+    keep = res["time"] >= skip
+    a = res["car.a_s"]
+    aw = metrics.wk_filter(a, 1.0 / dt)
+    travel_rms, travel_peak = metrics.working_space(res["car.defl"][keep])
+    out = {
+        "aw": metrics.rms(aw[keep]),
+        "a_rms": metrics.rms(a[keep]),
+        "vdv": float((np.sum(aw[keep] ** 4) * dt) ** 0.25),
+        "travel_rms": travel_rms,
+        "travel_peak": travel_peak,
+        "dtl": metrics.dynamic_tyre_load(res["tyre.F_tyre"][keep], TyreParams().F_static),
+        "lift_off": 0.0,
+    }
+    if "tyre.contact" in res:
+        out["lift_off"] = float(np.count_nonzero(~res["tyre.contact"][keep].astype(bool)) * dt)
+    return out
+
+
+def roll_metrics(res):
+    """Peak and RMS of body (α2) and axle (α1) roll, degrees (index 8)."""
+    ps, rs = metrics.roll_stats(res["car.alpha_s"])
+    pu, ru = metrics.roll_stats(res["car.alpha_u"])
+    return {k: float(np.degrees(v)) for k, v in
+            (("body_peak", ps), ("body_rms", rs), ("axle_peak", pu), ("axle_rms", ru))}
+
+
+def _sides(res):
+    """Suffixes of the chambers present: ``[""]`` (quarter car) or ``["_r", "_l"]``."""
+    return [""] if "controller.p_des" in res else ["_r", "_l"]
+
+
+def pressure_metrics(res, v_max=10.0):
+    """Tracking of the chamber pressure, per chamber and for the whole run.
+
+    Returns
+    -------
+    dict
+        ``err_rms`` RMS of Pbdes − Pb (kPa, worst chamber), ``lag`` cross-correlation
+        lag of Pb behind Pbdes (ms, worst chamber), ``t_sat`` time with the regulator
+        command at 0 or `v_max` V (s, summed over chambers), ``air`` air used from the
+        reservoir (g) and ``air_litres`` the same as free air at (P_ATM, T0), L.
+    """
+    dt = _dt(res)
+    err, lags, t_sat = [], [], 0.0
+    for s in _sides(res):
+        pd, p = res[f"controller{s}.p_des"], res[f"actuator{s}.p"]
+        err.append(metrics.tracking_error(pd, p))
+        lags.append(metrics.lag(pd, p, dt, max_lag=0.2) if np.ptp(pd) > 0 else 0.0)
+        t_sat += metrics.time_saturated(res[f"controller{s}.v_reg"], 0.0, v_max, dt, tol=1e-6)
+    m = float(res["reservoir.m_used"][-1] - res["reservoir.m_used"][0])
+    return {"err_rms": max(err) / 1e3, "lag": max(lags) * 1e3, "t_sat": t_sat,
+            "air": m * 1e3, "air_litres": m / RHO_FREE_AIR * 1e3}
+
+
+def demand_beyond_range(res, car):
+    """Time the ideal actuator's demand lies outside what the chamber can give, s.
+
+    The pneumatic force is ``(Pb − Patm − Pbias) Ab`` with Patm ≤ Pb ≤ P_supply, so a
+    demand below ``−Pbias Ab`` or above ``(P_supply − Patm − Pbias) Ab`` cannot be met.
+    """
+    dt = _dt(res)
+    p_sup = float(res["reservoir.p_supply"][0]) if "reservoir.p_supply" in res else (
+        _PP.p_atm + 900e3)
+    lo, hi = -_PP.p_bias * _PP.Ab, (p_sup - _PP.p_atm - _PP.p_bias) * _PP.Ab
+    names = ["lqr.F_des"] if car == "quarter" else ["lqr.F_r_des", "lqr.F_l_des"]
+    beyond = np.zeros(res["time"].shape, dtype=bool)
+    for n in names:
+        beyond |= (res[n] < lo) | (res[n] > hi)
+    return float(np.count_nonzero(beyond) * dt)
+
+
+def measured_frf(res, ms):
+    """Measured responses a_s/z_r and (z_u − z_r)/z_r at the multisine's bins."""
+    fs = 1.0 / _dt(res)
+    u = res["road.z_r"]
+    return {y: freqresp.frf_bins(u, res[var], fs, ms.period, ms.bins)
+            for y, var in (("a_s", "car.a_s"), ("defl_tyre", "tyre.defl_tyre"))}
+
+
+def frf_agreement(measured, ms, controlled, f_points):
+    """Relative magnitude difference measured/model − 1 at given frequencies.
+
+    Parameters
+    ----------
+    measured : dict
+        From :func:`measured_frf`.
+    ms : freqresp.Multisine
+    controlled : bool
+        Which model curve (LQR or passive).
+    f_points : dict
+        Label -> frequency, Hz; the nearest excited bin is used.
+
+    Returns
+    -------
+    dict
+        ``(label, output)`` -> (bin frequency in Hz, relative difference).
+    """
+    f = ms.freqs
+    model = freqresp.model_frf(f, controlled)
+    out = {}
+    for label, fp in f_points.items():
+        i = int(np.argmin(np.abs(f - fp)))
+        for y in ("a_s", "defl_tyre"):
+            out[(label, y)] = (float(f[i]), float(abs(measured[y][i]) / abs(model[y][i]) - 1))
+    return out

@@ -1,0 +1,149 @@
+"""Run the report's co-simulations in parallel worker processes, each FMU run in a fresh one.
+
+PythonFMU FMUs share the interpreter of their host, so the project runs every FMU
+simulation in a new process (spawn context, one task per child). At most two workers:
+the demo's machine has two cores. A run may depend on another (the pressure replay of
+the paper replays the force demand of the ideal-actuator run): it is submitted as soon
+as its parent has finished, so independent runs keep both workers busy.
+"""
+from __future__ import annotations
+
+import multiprocessing
+import sys
+import time
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+
+@dataclass
+class Run:
+    """One co-simulation of the report.
+
+    Attributes
+    ----------
+    name : str
+        Key of the run in the report, e.g. ``"qc_step_lqr"``.
+    system : str or object
+        Path of an .ssd, or a ``cosim`` System built in code (picklable).
+    stop, step : float
+        Stop time and base communication step, s.
+    params : dict
+        ``{"component.variable": value}`` start values.
+    record : list of str
+        Variables to record, ``"component.variable"``.
+    label : str
+        One line for the progress output.
+    after : str or None
+        Name of a run that must finish first.
+    prepare : callable or None
+        ``prepare(parent_results) -> None``, called in the parent process once `after`
+        has finished and before this run starts (e.g. writes the replay table).
+    rename : dict
+        Recorded name -> name in the results (e.g. a Table's ``y[1]`` -> ``road.z_r``).
+    """
+
+    name: str
+    system: object
+    stop: float
+    step: float
+    params: dict = field(default_factory=dict)
+    record: list = field(default_factory=list)
+    label: str = ""
+    after: str | None = None
+    prepare: Callable | None = None
+    rename: dict = field(default_factory=dict)
+
+
+def simulate_to_arrays(system, stop, step, params, record):
+    """Worker body: one ``cosim.simulate`` call, returned as plain arrays (picklable).
+
+    Returns
+    -------
+    dict
+        ``"time"`` (s) and one array per recorded variable; ``"_units"`` maps names to
+        units; ``"_wall"`` is the wall time of the simulation, s.
+    """
+    import cosim  # imported in the worker: the parent never loads an FMU
+
+    t0 = time.perf_counter()
+    res = cosim.simulate(system, stop=stop, step=step, params=params, record=record)
+    data = res.data
+    out = {name: np.array(data[name]) for name in data.dtype.names}
+    if "time" not in out:
+        out["time"] = np.array(data[data.dtype.names[0]])
+    out["_units"] = dict(getattr(res, "units", {}) or {})
+    out["_wall"] = time.perf_counter() - t0
+    return out
+
+
+def _submit(pool, run):
+    return pool.submit(simulate_to_arrays, run.system, run.stop, run.step,
+                       dict(run.params), list(run.record))
+
+
+def run_all(runs, workers=2, log=None):
+    """Run `runs` (respecting ``after``) in up to `workers` fresh processes.
+
+    Parameters
+    ----------
+    runs : list of Run
+    workers : int
+        Worker processes (the project's rule: at most 2).
+    log : callable, optional
+        ``log(str)`` for one progress line per finished run; default prints to stdout.
+
+    Returns
+    -------
+    dict
+        Run name -> result dict of :func:`simulate_to_arrays`.
+
+    Raises
+    ------
+    RuntimeError
+        If a run fails; the message names the run and carries the worker's error.
+    """
+    log = log or (lambda s: print(s, flush=True))
+    by_name = {r.name: r for r in runs}
+    for r in runs:
+        if r.after is not None and r.after not in by_name:
+            raise ValueError(f"paper: run {r.name!r} waits for unknown run {r.after!r}")
+    ctx = multiprocessing.get_context("spawn")
+    done, pending, results = 0, {}, {}
+    waiting = [r for r in runs if r.after is not None]
+    t_start = time.perf_counter()
+    kwargs = {"max_tasks_per_child": 1} if sys.version_info >= (3, 11) else {}
+    with ProcessPoolExecutor(max_workers=min(workers, 2), mp_context=ctx, **kwargs) as pool:
+        for r in runs:
+            if r.after is None:
+                pending[_submit(pool, r)] = r
+        while pending:
+            finished, _ = wait(pending, return_when=FIRST_COMPLETED)
+            for fut in finished:
+                r = pending.pop(fut)
+                try:
+                    res = fut.result()
+                    results[r.name] = {r.rename.get(k, k): v for k, v in res.items()}
+                except Exception as exc:  # a worker's failure, named by run
+                    for f in pending:
+                        f.cancel()
+                    raise RuntimeError(f"paper: run {r.name!r} failed: {exc}") from exc
+                done += 1
+                log(f"[{done:2d}/{len(runs)}] {r.label or r.name:<55s} "
+                    f"{results[r.name]['_wall']:5.1f} s  (elapsed {time.perf_counter() - t_start:5.1f} s)")
+                for child in [c for c in waiting if c.after == r.name]:
+                    waiting.remove(child)
+                    if child.prepare is not None:
+                        child.prepare(results[r.name])
+                    pending[_submit(pool, child)] = child
+    return results
+
+
+def ensure_dir(path):
+    """Create `path` (and parents) and return it as a Path."""
+    p = Path(path)
+    p.mkdir(parents=True, exist_ok=True)
+    return p
