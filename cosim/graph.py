@@ -128,7 +128,8 @@ def schedule(graph: Mapping[Node, set[Node]],
 
     Among the operations that are ready, the one of the same component and kind as the
     previous one is taken first, so that consecutive operations group into one batch;
-    otherwise the first in ``component_order`` (then by name), gets before sets.
+    otherwise gets before sets (reading every ready output first makes more inputs
+    complete), then the first in ``component_order`` (then by name).
     """
     rank = {c: i for i, c in enumerate(component_order)}
     sccs = strongly_connected(graph)
@@ -149,7 +150,7 @@ def schedule(graph: Mapping[Node, set[Node]],
 
     def order(i):
         comp, kind, loop = key(i)
-        return (loop, rank.get(comp, len(rank)), comp, kind == "set", sccs[i][0][2])
+        return (loop, kind == "set", rank.get(comp, len(rank)), comp, sccs[i][0][2])
 
     ops: list[Op | Loop] = []
     pool: set[int] = set()

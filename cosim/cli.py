@@ -1,0 +1,184 @@
+"""The ``cosim`` command line: run | info | check | export | build | paper.
+
+Every user error (a :class:`~cosim.errors.CosimError`) is one line on stderr,
+``cosim: error: ...``, and exit status 2, without a traceback; warnings go to stderr as
+``cosim: warning: ...``.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import warnings
+from pathlib import Path
+
+from .errors import CosimError, SystemDescriptionError
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # argparse's own usage errors: also one line, status 2
+        raise SystemExit(_fail(message))
+
+
+def _fail(message: str) -> int:
+    print(f"cosim: error: {message}", file=sys.stderr)
+    return 2
+
+
+def _positive(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not value > 0 or not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"{text!r} must be a positive number")
+    return value
+
+
+def _param(text: str) -> tuple[str, str]:
+    name, eq, value = text.partition("=")
+    comp, dot, var = name.partition(".")
+    if not eq or not dot or not comp or not var or not value:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected COMPONENT.VARIABLE=VALUE")
+    return name.strip(), value.strip()
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="cosim", description="Co-simulation of FMI 2.0 FMUs described by SSP 1.0.")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    run = sub.add_parser("run", help="run a system (.ssd or .ssp)")
+    run.add_argument("system")
+    run.add_argument("--stop", type=_positive, help="stop time (s)")
+    run.add_argument("--step", type=_positive, help="base communication step (s)")
+    run.add_argument("--out", help="CSV file (a JSON sidecar is written next to it)")
+    run.add_argument("--param", type=_param, action="append", default=[],
+                     metavar="COMPONENT.VAR=VALUE")
+    run.add_argument("--record", action="append", metavar="COMPONENT.VAR")
+    run.add_argument("--algorithm", choices=("gauss-seidel", "jacobi"), default="gauss-seidel")
+    run.add_argument("--plot", help="PNG of the recorded variables")
+    info = sub.add_parser("info", help="describe an FMU or a system")
+    info.add_argument("path")
+    check = sub.add_parser("check", help="check a system against its FMUs")
+    check.add_argument("system")
+    check.add_argument("--algorithm", choices=("gauss-seidel", "jacobi"), default="gauss-seidel")
+    export = sub.add_parser("export", help="write a system as an .ssp with its FMUs")
+    export.add_argument("system")
+    export.add_argument("--out", required=True)
+    build = sub.add_parser("build", help="build the project's FMUs")
+    build.add_argument("--out", default="build/fmus")
+    paper = sub.add_parser("paper", help="run the paper's scenarios and write the report")
+    paper.add_argument("--out", default="out/paper")
+    return p
+
+
+def main(argv=None) -> int:
+    """Entry point of the ``cosim`` console script; returns the exit status."""
+    args = _parser().parse_args(argv)
+    with warnings.catch_warnings():
+        warnings.simplefilter("always")
+        warnings.showwarning = _show_warning
+        try:
+            return _COMMANDS[args.command](args)
+        except CosimError as exc:
+            return _fail(str(exc).splitlines()[0] if str(exc) else exc.__class__.__name__)
+        except KeyboardInterrupt:
+            return _fail("interrupted")
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None):
+    print(f"cosim: warning: {message}", file=sys.stderr)
+
+
+def _run(args) -> int:
+    from .api import simulate
+
+    if args.out is not None and not args.out.lower().endswith(".csv"):
+        raise SystemDescriptionError(f"--out {args.out}: expected a .csv file")
+    if args.plot is not None and not args.plot.lower().endswith(".png"):
+        raise SystemDescriptionError(f"--plot {args.plot}: expected a .png file")
+    res = simulate(args.system, stop=args.stop, step=args.step, params=dict(args.param),
+                   record=args.record, algorithm=args.algorithm, out=args.out,
+                   progress=True)
+    print(f"{args.system}: {len(res.data)} samples to t = {res.data['time'][-1]:.9g} s"
+          + (f", written to {args.out}" if args.out else ""))
+    if args.plot:
+        _plot(res, args.plot, args.record)
+        print(f"plot written to {args.plot}")
+    if not args.out and not args.plot:
+        _summary(res)
+    return 0
+
+
+def _summary(res) -> None:
+    """Without --out or --plot: each recorded variable's last value, min and max."""
+    for name in res.columns[1:]:
+        col = res[name]
+        print(f"  {name:<28} last {col[-1]: .6g}  min {col.min(): .6g}  max {col.max(): .6g}"
+              f"  {res.units.get(name, '')}")
+
+
+def _plot(res, path, chosen) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = list(chosen or res.columns[1:])
+    fig, axes = plt.subplots(len(names), 1, sharex=True, squeeze=False,
+                             figsize=(8, 1.8 * len(names) + 1))
+    for ax, name in zip(axes[:, 0], names):
+        ax.plot(res["time"], res[name])
+        ax.set_ylabel(f"{name}\n[{res.units.get(name) or '-'}]", fontsize=8)
+        ax.grid(True, alpha=0.3)
+    axes[-1, 0].set_xlabel("time [s]")
+    fig.tight_layout()
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _info(args) -> int:
+    from .inspect import info_text
+
+    print(info_text(args.path))
+    return 0
+
+
+def _check(args) -> int:
+    from .api import load
+    from .inspect import check_text, resolve
+
+    report = resolve(load(args.system), args.algorithm)
+    print(check_text(report))
+    if not report.ok:
+        print(f"cosim: error: {report.errors[0]}", file=sys.stderr)
+        return 2
+    return 0
+
+
+def _export(args) -> int:
+    from .inspect import export_ssp
+
+    if not args.out.lower().endswith(".ssp"):
+        raise SystemDescriptionError(f"--out {args.out}: expected a .ssp file")
+    print(f"written {export_ssp(args.system, args.out)}")
+    return 0
+
+
+def _build(args) -> int:
+    from fmus.build import build_all  # the top floor may call the FMU build
+
+    for path in build_all(Path(args.out)):
+        print(path)
+    return 0
+
+
+def _paper(args) -> int:
+    from examples.paper import main as paper_main
+
+    paper_main(Path(args.out))
+    return 0
+
+
+_COMMANDS = {"run": _run, "info": _info, "check": _check, "export": _export,
+             "build": _build, "paper": _paper}

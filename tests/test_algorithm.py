@@ -1,0 +1,110 @@
+"""The fixed-step master over tiny test FMUs, against closed forms.
+
+The test block (tests/testfmus/cosimtest_block.py) has ``ramp = t`` (no feedthrough),
+``y = a·u + b`` (feedthrough) and ``x += u·h`` (no feedthrough, exact for a held
+input), so every expected value below is a sum that can be written down by hand.
+Every run happens in a fresh interpreter (tests/fresh.py).
+"""
+import json
+
+import numpy as np
+import pytest
+
+from tests.fresh import run_fresh
+from tests.testfmus import build
+
+H = 1e-3
+
+
+@pytest.fixture(scope="module")
+def fmu(tmp_path_factory):
+    return str(build(tmp_path_factory.mktemp("testfmus"))["CosimTestBlock"])
+
+
+def test_gauss_seidel_puts_a_feedthrough_output_into_its_consumer_in_the_same_step(fmu):
+    r = run_fresh("tests.cosim_tasks:chain", fmu, "gauss-seidel", 0.01, H)
+    t = r["time"]
+    np.testing.assert_allclose(t, np.arange(11) * H, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(r["gain.y"], 2 * t, rtol=0, atol=1e-15)   # y(t) from u(t)
+    np.testing.assert_allclose(r["integ.u"], 2 * t, rtol=0, atol=1e-15)  # held from t on
+    n = np.arange(11)
+    # x(t_N) = sum_{k<N} 2 t_k h = h^2 N (N - 1)
+    np.testing.assert_allclose(r["integ.x"], H**2 * n * (n - 1), rtol=1e-12, atol=1e-18)
+    np.testing.assert_array_equal(r["gain.positive"], t > 0)
+
+
+def test_jacobi_gives_a_one_step_delay_through_feedthrough(fmu):
+    r = run_fresh("tests.cosim_tasks:chain", fmu, "jacobi", 0.01, H)
+    t = r["time"]
+    np.testing.assert_allclose(r["src.ramp"], t, rtol=0, atol=1e-15)
+    # after a step the gain still holds u(t_{k-1}): y(t_k) = 2 t_{k-1}
+    np.testing.assert_allclose(r["gain.y"][1:], 2 * t[:-1], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(r["integ.u"][1:], 2 * t[:-1], rtol=0, atol=1e-15)
+    n = np.arange(1, 11)
+    # x(t_N) = sum_{1<=k<N} 2 t_{k-1} h = h^2 (N - 1)(N - 2)
+    np.testing.assert_allclose(r["integ.x"][1:], H**2 * (n - 1) * (n - 2), rtol=1e-12, atol=1e-18)
+
+
+def test_last_step_is_shortened_to_end_exactly_at_the_stop_time(fmu):
+    r = run_fresh("tests.cosim_tasks:chain", fmu, "gauss-seidel", 0.0105, H)
+    assert r["time"][-1] == 0.0105
+    np.testing.assert_allclose(np.diff(r["time"])[:-1], H, rtol=1e-12)
+    assert r["integ.n_steps"][-1] == 11
+    assert r["integ.last_h"][-1] == pytest.approx(0.0005, rel=1e-12)
+    # ten full steps (h^2 * 10 * 9) and the half step with u = 2 * 0.01
+    assert r["integ.x"][-1] == pytest.approx(H**2 * 90 + 2 * 0.01 * 0.0005, rel=1e-12)
+
+
+def test_algebraic_loop_is_solved_to_the_closed_form_fixed_point(fmu):
+    a, b, c, d = 0.5, 1.0, -0.4, 2.0
+    r = run_fresh("tests.cosim_tasks:loop", fmu, a, b, c, d)
+    y1 = (a * d + b) / (1 - a * c)  # y1 = a (c y1 + d) + b
+    np.testing.assert_allclose(r["g1.y"], y1, rtol=1e-9)
+    np.testing.assert_allclose(r["g2.y"], c * y1 + d, rtol=1e-9)
+    np.testing.assert_allclose(r["g1.u"], c * y1 + d, rtol=1e-9)
+
+
+def test_non_converging_loop_is_an_error_naming_its_variables(fmu):
+    kind, message = run_fresh("tests.cosim_tasks:loop", fmu, 2.0, 1.0, 1.5, 0.0, 30)
+    assert kind == "error"
+    assert "did not converge in 30 iterations" in message and "t = 0 s" in message
+    for name in ("g1.y", "g1.u", "g2.y", "g2.u"):
+        assert name in message
+    assert "\n" not in message
+
+
+def test_multi_rate_step_counts_sizes_and_exchange(fmu):
+    r = run_fresh("tests.cosim_tasks:multirate", fmu, 0.01, H)
+    t = r["time"]
+    np.testing.assert_allclose(t, np.arange(11) * H, atol=1e-15)
+    # rate 4: steps of 4 ms ending at 4 and 8 ms, then one of 2 ms to the stop time
+    np.testing.assert_array_equal(r["slow.n_steps"], [0, 0, 0, 0, 1, 1, 1, 1, 2, 2, 3])
+    assert r["slow.last_h"][-1] == pytest.approx(0.002, rel=1e-12)
+    assert r["slow.last_h"][4] == pytest.approx(0.004, rel=1e-12)
+    np.testing.assert_array_equal(r["base.n_steps"], np.arange(11))
+    np.testing.assert_array_equal(r["fast_src.n_steps"], 4 * np.arange(11))
+    assert r["fast_int.last_h"][-1] == pytest.approx(H / 4, rel=1e-12)
+    # the fast pair exchanges at every sub-step: x = sum_k (k delta) delta
+    d, n = H / 4, 4 * np.arange(11)
+    np.testing.assert_allclose(r["fast_int.x"], d**2 * n * (n - 1) / 2, rtol=1e-12, atol=1e-18)
+    # the base-rate reader sees the ramp at base points only: x = h^2 N (N-1) / 2
+    m = np.arange(11)
+    np.testing.assert_allclose(r["base.x"], H**2 * m * (m - 1) / 2, rtol=1e-12, atol=1e-18)
+    # the slow one holds u from 0, 4 and 8 ms over its steps of 4, 4 and 2 ms
+    assert r["slow.x"][-1] == pytest.approx(0.004 * 0.004 + 0.008 * 0.002, rel=1e-12)
+
+
+def test_fmu_error_names_component_and_time_and_keeps_the_csv_so_far(fmu, tmp_path):
+    csv = tmp_path / "run.csv"
+    kind, message = run_fresh("tests.cosim_tasks:failing", fmu, str(csv), 0.0055, 0.01, H)
+    assert kind == "SimulationError"
+    assert "'integ'" in message and "t = 0.005 s" in message and "fmi2DoStep" in message
+    lines = csv.read_text().splitlines()
+    assert lines[0] == "time,src.ramp,integ.x"
+    rows = np.array([[float(v) for v in line.split(",")] for line in lines[1:]])
+    np.testing.assert_allclose(rows[:, 0], np.arange(6) * H, atol=1e-15)  # 0 .. 5 ms
+    np.testing.assert_allclose(rows[:, 1], rows[:, 0], atol=1e-15)
+    sidecar = json.loads(csv.with_suffix(".json").read_text())
+    assert sidecar["status"] == "failed" and "integ" in sidecar["error"]
+    assert sidecar["columns"]["time"] == "s" and sidecar["step"] == H
+    assert sidecar["algorithm"] == "gauss-seidel" and set(sidecar["versions"]) == {"python", "fmpy", "cosim"}
