@@ -137,3 +137,140 @@ def build_native_fmu(name: str, out_dir: Path) -> Path:
         for source in (src_dir / f"{name}.c", NATIVE / "fmi2_cs.h"):
             z.write(source, f"sources/{source.name}")
     return fmu
+
+
+# -- Part B: whole systems in our master, libcosim and ecos ----------------------------
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def has_shim(fmu: Path) -> bool:
+    """True if the FMU already carries the libpython shim (the packer may add it)."""
+    from fmus.shim import REAL_LIBRARY
+    with zipfile.ZipFile(fmu) as z:
+        return f"binaries/linux64/{REAL_LIBRARY}" in z.namelist()
+
+
+def build_tree(tmp: Path, units=None) -> Path:
+    """A copy of the repository's system layout with freshly built FMUs, under ``tmp``.
+
+    ``tmp/build/fmus`` holds our FMUs (built in a fresh interpreter, shimmed unless the
+    packer did it), ``tmp/build/native`` the native test FMUs; ``tmp/examples`` and
+    ``tmp/tests/native`` the system files, so their relative sources resolve as in the
+    repository.
+    """
+    from fmus.shim import shim_fmu
+    from tests.fresh import run_fresh
+    fmus = [Path(p) for p in run_fresh("fmus.build:build_all", str(tmp / "build" / "fmus"),
+                                       units)]
+    for fmu in fmus:
+        if not has_shim(fmu):
+            shim_fmu(fmu)
+    for name in NATIVE_FMUS:
+        build_native_fmu(name, tmp / "build" / "native")
+    for src, dst in ((ROOT / "examples", tmp / "examples"), (NATIVE, tmp / "tests" / "native")):
+        dst.mkdir(parents=True, exist_ok=True)
+        for ssd in src.glob("*.ssd"):
+            shutil.copy(ssd, dst / ssd.name)
+    return tmp
+
+
+def simulate(path, columns: list[str], algorithm: str = "gauss-seidel",
+             stop: float | None = None) -> dict:
+    """Run a system (path or System) with our master; return ``{column: ndarray}``."""
+    import cosim
+    res = cosim.simulate(path, stop=stop, record=[c for c in columns if c != "time"],
+                         algorithm=algorithm)
+    return {c: res[c].copy() for c in ["time", *columns] if c in res.columns}
+
+
+def libcosim_step_fmu(fmu: str, step: float, n: int) -> dict:
+    """Load one FMU in libcosim, step it ``n`` times; return status and real outputs."""
+    from libcosimpy.CosimEnums import CosimVariableCausality, CosimVariableType
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimObserver import CosimObserver
+    from libcosimpy.CosimSlave import CosimLocalSlave
+    log_output_level(CosimLogLevel.ERROR)
+    ex = CosimExecution.from_step_size(round(step * 1e9))
+    index = ex.add_local_slave(CosimLocalSlave(fmu_path=fmu, instance_name="unit"))
+    obs = CosimObserver.create_last_value()
+    ex.add_observer(obs)
+    outputs = [v for v in ex.slave_variables(index)
+               if v.causality == CosimVariableCausality.OUTPUT.value
+               and v.type == CosimVariableType.REAL.value]
+    ok = ex.step(n)
+    values = obs.last_real_values(index, [v.reference for v in outputs])
+    status = ex.status()
+    return {"ok": bool(ok), "time": status.current_time / 1e9,
+            "error_code": int(status.error_code),
+            "outputs": {v.name.decode(): x for v, x in zip(outputs, values)}}
+
+
+def libcosim_run_ssp(ssp: str, step: float, stop: float, columns: list[str]) -> dict:
+    """Run an .ssp in libcosim; return the final values of ``component.variable`` columns."""
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimObserver import CosimObserver
+    log_output_level(CosimLogLevel.ERROR)
+    ex = CosimExecution.from_ssp_file(ssp, step_size=round(step * 1e9))
+    obs = CosimObserver.create_last_value()
+    ex.add_observer(obs)
+    ok = ex.simulate_until(round(stop * 1e9))
+    out = {}
+    for info in ex.slave_infos():
+        refs = {v.name.decode(): v.reference for v in ex.slave_variables(info.index)}
+        comp = info.name.decode()
+        wanted = [c.split(".", 1)[1] for c in columns if c.split(".", 1)[0] == comp]
+        values = obs.last_real_values(info.index, [refs[w] for w in wanted])
+        out.update({f"{comp}.{w}": x for w, x in zip(wanted, values)})
+    return {"ok": bool(ok), "values": out}
+
+
+def ecos_cli() -> Path | None:
+    """The ``ecos`` executable of ecospy, made executable (the wheel drops the bit)."""
+    try:
+        import ecospy
+    except ImportError:
+        return None
+    binaries = Path(ecospy.__file__).parent / "binaries"
+    for name in ("ecos", "proxyfmu"):
+        exe = binaries / name
+        if exe.exists() and not os.access(exe, os.X_OK):
+            exe.chmod(exe.stat().st_mode | 0o100)
+    exe = binaries / "ecos"
+    return exe if exe.exists() else None
+
+
+def ecos_runs() -> str | None:
+    """None if ``ecos`` starts, else why not (missing libtbb12, say)."""
+    exe = ecos_cli()
+    if exe is None:
+        return "ecospy is not installed"
+    proc = subprocess.run([str(exe), "--version"], capture_output=True, text=True)
+    if proc.returncode != 0:
+        return f"ecos does not start: {proc.stderr.strip()[:200]} (needs libtbb12)"
+    return None
+
+
+def run_ecos(ssp: Path, step: float, stop: float) -> Path:
+    """Run ``ecos simulate`` on an .ssp with only PATH set; return the CSV it wrote."""
+    cmd = [str(ecos_cli()), "simulate", "--path", str(ssp), "--stepSize", repr(step),
+           "--stopTime", repr(stop), "--noParallel", "-l", "warn"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, cwd=ssp.parent,
+                          env={"PATH": "/usr/bin:/bin"}, timeout=600)
+    csv = ssp.with_suffix(".csv")
+    if proc.returncode != 0 or not csv.exists():
+        raise RuntimeError(f"ecos failed ({proc.returncode}): {proc.stdout[-2000:]}"
+                           f"{proc.stderr[-2000:]}")
+    return csv
+
+
+def read_ecos_csv(csv: Path) -> dict:
+    """ecos's CSV as ``{"time": ..., "component.variable": ...}`` arrays."""
+    import numpy as np
+    with open(csv) as f:
+        header = [h.strip() for h in f.readline().split(",")]
+    data = np.loadtxt(csv, delimiter=",", skiprows=1, ndmin=2)
+    names = [h.split("[", 1)[0].replace("::", ".", 1) for h in header]
+    return {n: data[:, i] for i, n in enumerate(names)}
