@@ -1,0 +1,179 @@
+"""The FMU build: standards-clean model descriptions, the interface contract, and
+reproducibility. Nothing here loads an FMU's binary, so it runs in-process."""
+import re
+import zipfile
+from pathlib import Path
+
+import pytest
+from fmpy import read_model_description
+from fmpy.validation import validate_fmu
+
+from tests import fmu_tasks
+
+# INTERFACES.md, the contract: unit -> {variable: (causality, unit)}.
+CONTRACT = {
+    "Road": {"z_r": ("output", "m"), "v_r": ("output", "m/s")},
+    "Manoeuvre": {"a_y": ("output", "m/s2")},
+    "Tyre": {"z_u": ("input", "m"), "v_u": ("input", "m/s"), "z_r": ("input", "m"),
+             "v_r": ("input", "m/s"), "F_tyre": ("output", "N"),
+             "defl_tyre": ("output", "m"), "contact": ("output", None)},
+    "QuarterCar": {"F_tyre": ("input", "N"), "F_act": ("input", "N"),
+                   "z_s": ("output", "m"), "v_s": ("output", "m/s"),
+                   "a_s": ("output", "m/s2"), "z_u": ("output", "m"),
+                   "v_u": ("output", "m/s"), "a_u": ("output", "m/s2"),
+                   "defl": ("output", "m"), "defl_rate": ("output", "m/s")},
+    "HalfCarRoll": {"a_y": ("input", "m/s2"), "F_r": ("input", "N"), "F_l": ("input", "N"),
+                    "alpha_s": ("output", "rad"), "omega_s": ("output", "rad/s"),
+                    "alpha_u": ("output", "rad"), "omega_u": ("output", "rad/s"),
+                    "defl_r": ("output", "m"), "defl_l": ("output", "m"),
+                    "defl_rate_r": ("output", "m/s"), "defl_rate_l": ("output", "m/s")},
+    "LqrQuarterCar": {"defl": ("input", "m"), "v_s": ("input", "m/s"),
+                      "defl_tyre": ("input", "m"), "v_u": ("input", "m/s"),
+                      "F_des": ("output", "N")},
+    "LqrHalfCar": {"alpha_u": ("input", "rad"), "omega_u": ("input", "rad/s"),
+                   "alpha_s": ("input", "rad"), "omega_s": ("input", "rad/s"),
+                   "F_r_des": ("output", "N"), "F_l_des": ("output", "N")},
+    "PressureController": {"F_des": ("input", "N"), "p": ("input", "Pa"),
+                           "defl": ("input", "m"), "defl_rate": ("input", "m/s"),
+                           "p_supply": ("input", "Pa"), "v_reg": ("output", "V"),
+                           "p_des": ("output", "Pa")},
+    "PneumaticActuator": {"v_reg": ("input", "V"), "defl": ("input", "m"),
+                          "defl_rate": ("input", "m/s"), "p_supply": ("input", "Pa"),
+                          "p": ("output", "Pa"), "T": ("output", "K"),
+                          "F_act": ("output", "N"), "F_total": ("output", "N"),
+                          "m_dot": ("output", "kg/s")},
+    "Reservoir": {"m_dot_1": ("input", "kg/s"), "m_dot_2": ("input", "kg/s"),
+                  "p_supply": ("output", "Pa"), "m_used": ("output", "kg")},
+    "Table": {"file": ("parameter", None), "y[1]": ("output", None)},
+}
+# SI base exponents the contract's units must have (kg, m, s, A, K, rad).
+SI = {"m": {"m": 1}, "m/s": {"m": 1, "s": -1}, "m/s2": {"m": 1, "s": -2},
+      "N": {"kg": 1, "m": 1, "s": -2}, "Pa": {"kg": 1, "m": -1, "s": -2},
+      "V": {"kg": 1, "m": 2, "s": -3, "A": -1}, "K": {"K": 1}, "kg": {"kg": 1},
+      "kg/s": {"kg": 1, "s": -1}, "rad": {"rad": 1}, "rad/s": {"rad": 1, "s": -1}}
+
+
+@pytest.fixture(scope="session")
+def fmu_dir(tmp_path_factory):
+    return fmu_tasks.build_once(tmp_path_factory.getbasetemp())
+
+
+def _md(fmu_dir, unit):
+    return read_model_description(str(fmu_dir / f"{unit}.fmu"), validate=False)
+
+
+@pytest.mark.parametrize("unit", sorted(CONTRACT))
+def test_fmpy_validate_finds_no_problem(fmu_dir, unit):
+    assert validate_fmu(str(fmu_dir / f"{unit}.fmu")) == []
+
+
+@pytest.mark.parametrize("unit", sorted(CONTRACT))
+def test_contract_names_causality_and_si_units(fmu_dir, unit):
+    md = _md(fmu_dir, unit)
+    by_name = {v.name: v for v in md.modelVariables}
+    units = {u.name: u.baseUnit for u in md.unitDefinitions}
+    for name, (causality, unit_name) in CONTRACT[unit].items():
+        v = by_name[name]
+        assert v.causality == causality, name
+        assert v.unit == unit_name, name
+        if unit_name is not None:
+            base = units[unit_name]
+            got = {k: getattr(base, k) for k in ("kg", "m", "s", "A", "K", "rad")
+                   if getattr(base, k)}
+            assert got == SI[unit_name], name
+            assert base.factor == 1.0 and base.offset == 0.0
+
+
+@pytest.mark.parametrize("unit", sorted(CONTRACT))
+def test_every_variable_described_every_real_has_a_unit(fmu_dir, unit):
+    md = _md(fmu_dir, unit)
+    for v in md.modelVariables:
+        assert v.description, v.name
+        # A Table column has the unit of the user's file, unknown at build time.
+        if v.type == "Real" and not (unit == "Table" and v.name.startswith("y[")):
+            assert v.unit, f"{unit}.{v.name} has no unit"
+
+
+def test_physical_ranges_declared(fmu_dir):
+    md = {u: {v.name: v for v in _md(fmu_dir, u).modelVariables} for u in CONTRACT}
+    for unit, name in [("QuarterCar", "Ms"), ("Tyre", "kt"), ("PneumaticActuator", "Ab"),
+                       ("Reservoir", "V"), ("PneumaticActuator", "p"),
+                       ("Reservoir", "p_supply"), ("PressureController", "v_reg")]:
+        assert md[unit][name].min == "0.0", (unit, name)
+    assert md["PneumaticActuator"]["Cd"].max == "1.0"
+
+
+def test_feedthrough_declared_as_the_interface_says(fmu_dir):
+    def deps(unit):
+        md = _md(fmu_dir, unit)
+        return {u.variable.name: sorted(d.name for d in u.dependencies) for u in md.outputs}
+    tyre = deps("Tyre")
+    assert tyre["F_tyre"] == ["v_r", "v_u", "z_r", "z_u"]
+    qc = deps("QuarterCar")
+    # eq (1): the tyre force acts on the wheel only, so z̈s does not feel it at once
+    assert qc["a_s"] == ["F_act"] and qc["a_u"] == ["F_act", "F_tyre"]
+    assert all(qc[n] == [] for n in ("z_s", "v_s", "z_u", "v_u", "defl", "defl_rate"))
+    assert all(d == [] for d in deps("HalfCarRoll").values())
+    assert all(d == [] for d in deps("PneumaticActuator").values())
+    assert all(d == [] for d in deps("Reservoir").values())
+    assert deps("LqrQuarterCar")["F_des"] == ["defl", "defl_tyre", "v_s", "v_u"]
+    assert len(deps("PressureController")["v_reg"]) == 5
+
+
+def test_capability_flags_and_default_experiment(fmu_dir):
+    for unit in CONTRACT:
+        md = _md(fmu_dir, unit)
+        cs = md.coSimulation
+        assert cs.canHandleVariableCommunicationStepSize and cs.canGetAndSetFMUstate
+        assert cs.canSerializeFMUstate and cs.needsExecutionTool
+        assert float(md.defaultExperiment.stopTime) == 10.0
+        assert float(md.defaultExperiment.stepSize) == 1e-3
+
+
+def test_bundle_has_no_top_level_models_or_fmus(fmu_dir):
+    for unit in CONTRACT:
+        with zipfile.ZipFile(fmu_dir / f"{unit}.fmu") as zf:
+            names = zf.namelist()
+            tops = {n.split("/")[1] for n in names if n.startswith("resources/")}
+            assert tops <= {"pythonfmu", "requirements.txt", "slavemodule.txt"} | {
+                t for t in tops if re.fullmatch(r"pneusim_[0-9a-f]{10}_[a-z_]+(_fmu\.py)?", t)}
+            assert not {"models", "fmus"} & tops
+            for n in names:
+                if n.endswith(".py") and "/fmus/" in n:
+                    text = zf.read(n).decode()
+                    assert not re.search(r"^\s*(from|import) (models|fmus)\b", text, re.M), n
+            assert zf.read("resources/requirements.txt").split() == [b"numpy>=1.24",
+                                                                     b"scipy>=1.10"]
+
+
+def test_two_builds_are_byte_identical(fmu_dir, tmp_path):
+    again = fmu_tasks.build(tmp_path / "again")
+    assert sorted(p.name for p in again) == sorted(p.name for p in fmu_dir.glob("*.fmu"))
+    for p in again:
+        assert p.read_bytes() == (fmu_dir / p.name).read_bytes(), p.name
+    guids = {_md(fmu_dir, u).guid for u in CONTRACT}
+    assert len(guids) == len(CONTRACT)
+
+
+def test_sources_hash_and_import_rewrite():
+    from fmus import build
+    files = {"models/a.py": b"x = 1\n", "fmus/b.py": b"from models.a import x\n"}
+    h = build.sources_hash(files)
+    assert re.fullmatch(r"[0-9a-f]{10}", h)
+    assert build.sources_hash(dict(reversed(list(files.items())))) == h
+    assert build.sources_hash({**files, "models/a.py": b"x = 2\n"}) != h
+    text = "from models.a import x\nfrom fmus.base import Y\nimport models.a as a\n"
+    assert build.rewrite_imports(text, "pkg") == (
+        "from pkg.models.a import x\nfrom pkg.fmus.base import Y\nimport pkg.models.a as a\n")
+    with pytest.raises(build.BuildError, match="import models"):
+        build.rewrite_imports("import models.a\n", "pkg")
+
+
+def test_unknown_unit_is_a_one_line_error(tmp_path):
+    import subprocess
+    import sys
+    proc = subprocess.run([sys.executable, "-m", "fmus.build", "--out", str(tmp_path),
+                           "NoSuchUnit"], cwd=str(fmu_tasks.ROOT), capture_output=True,
+                          text=True)
+    assert proc.returncode == 2
+    assert proc.stderr.strip().count("\n") == 0 and "NoSuchUnit" in proc.stderr
