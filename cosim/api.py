@@ -85,9 +85,10 @@ def simulate(system_or_path, stop=None, step=None, params=None, record=None,
 
     system = load(system_or_path) if not isinstance(system_or_path, System) else system_or_path
     system = copy.deepcopy(system)  # overrides must not leak into the caller's system
-    start, stop, step = _times(system, start, stop, step)
+    inspect.resolve(system, algorithm).raise_if_errors()  # missing FMUs etc. first
     _apply_params(system, params or {})
-    report = inspect.resolve(system, algorithm)
+    start, stop, step = _times(system, start, stop, step)
+    report = inspect.resolve(system, algorithm)  # again: the overrides count as bindings
     report.raise_if_errors()
     for w in report.warnings:
         warnings.warn(w, CosimWarning, stacklevel=2)

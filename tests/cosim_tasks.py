@@ -9,6 +9,7 @@ import warnings
 from fractions import Fraction
 
 import cosim
+import cosim.ssp
 from cosim import System
 from cosim.errors import CosimError
 

@@ -1,0 +1,112 @@
+"""The ``cosim`` command line: every error path exits 2 with one line and no traceback.
+
+Each command runs in its own interpreter (``python -m cosim``), so the FMUs never load
+in the test process.
+"""
+import csv
+import os
+import subprocess
+import sys
+
+import pytest
+
+from tests.fresh import ROOT, run_fresh
+from tests.testfmus import build
+
+MISSING_FMU_SSD = """<?xml version="1.0" encoding="UTF-8"?>
+<ssd:SystemStructureDescription xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription"
+    version="1.0" name="missing">
+  <ssd:System name="missing">
+    <ssd:Elements>
+      <ssd:Component name="road" type="application/x-fmu-sharedlibrary" source="../build/fmus/Nope.fmu"/>
+    </ssd:Elements>
+  </ssd:System>
+</ssd:SystemStructureDescription>
+"""
+
+
+def cosim(*args, cwd=None):
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    return subprocess.run([sys.executable, "-m", "cosim", *map(str, args)], capture_output=True,
+                          text=True, env=env, cwd=cwd or ROOT, timeout=120)
+
+
+def assert_user_error(proc, *fragments):
+    assert proc.returncode == 2, proc.stderr
+    assert "Traceback" not in proc.stderr
+    errors = [line for line in proc.stderr.splitlines() if not line.startswith("cosim: warning:")]
+    assert len(errors) == 1 and errors[0].startswith("cosim: error: "), proc.stderr
+    for fragment in fragments:
+        assert fragment in errors[0], errors[0]
+
+
+@pytest.fixture(scope="module")
+def systems(tmp_path_factory):
+    d = tmp_path_factory.mktemp("cli")
+    fmu = str(build(d / "fmus")["CosimTestBlock"])
+    out = {"fmu": fmu, "dir": d}
+    for kind in ("chain", "out_to_out"):
+        out[kind] = run_fresh("tests.cosim_tasks:write_system", fmu, str(d / f"{kind}.ssd"), kind)
+    out["failing"] = run_fresh("tests.cosim_tasks:write_system", fmu, str(d / "failing.ssd"),
+                               "chain", fail_at=0.0045)
+    (d / "sub").mkdir()
+    (d / "sub" / "missing.ssd").write_text(MISSING_FMU_SSD)
+    out["missing"] = str(d / "sub" / "missing.ssd")
+    return out
+
+
+def test_run_writes_csv_sidecar_and_plot(systems, tmp_path):
+    out, png = tmp_path / "r.csv", tmp_path / "r.png"
+    proc = cosim("run", systems["chain"], "--out", out, "--plot", png, "--param", "gain.a=3",
+                 "--record", "gain.y", "--record", "src.ramp", "--stop", "0.005")
+    assert proc.returncode == 0, proc.stderr
+    rows = list(csv.reader(out.open()))
+    assert rows[0] == ["time", "gain.y", "src.ramp"]
+    assert len(rows) == 1 + 6
+    for t, y, ramp in rows[1:]:  # Gauss-Seidel: y = 3 * ramp(t) at the same t
+        assert float(y) == pytest.approx(3 * float(t), abs=1e-15)
+        assert float(ramp) == pytest.approx(float(t), abs=1e-15)
+    assert out.with_suffix(".json").exists()
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "cosim: warning: input src.u is not connected" in proc.stderr
+
+
+def test_info_check_and_export_then_run_the_archive(systems, tmp_path):
+    info = cosim("info", systems["fmu"])
+    assert info.returncode == 0 and "ramp" in info.stdout and "output" in info.stdout
+    check = cosim("check", systems["chain"])
+    assert check.returncode == 0 and "src.ramp -> gain.u" in check.stdout
+    ssp = tmp_path / "chain.ssp"
+    exported = cosim("export", systems["chain"], "--out", ssp)
+    assert exported.returncode == 0, exported.stderr
+    run = cosim("run", ssp, "--stop", "0.002")
+    assert run.returncode == 0, run.stderr
+    assert "3 samples to t = 0.002 s" in run.stdout
+
+
+@pytest.mark.parametrize("args, fragments", [
+    (["run", "{dir}/nope.ssd"], ["nope.ssd", "not found"]),
+    (["run", "{chain}", "--param", "gain.a"], ["COMPONENT.VARIABLE=VALUE"]),
+    (["run", "{chain}", "--param", "a=1"], ["COMPONENT.VARIABLE=VALUE"]),
+    (["run", "{chain}", "--param", "nobody.a=1"], ["'nobody'"]),
+    (["run", "{chain}", "--param", "gain.nothing=1"], ["'gain'", "'nothing'"]),
+    (["run", "{chain}", "--param", "gain.a=abc"], ["gain.a", "Real"]),
+    (["run", "{chain}", "--stop", "0"], ["--stop", "positive"]),
+    (["run", "{chain}", "--stop", "-1"], ["--stop", "positive"]),
+    (["run", "{chain}", "--step", "-0.001"], ["--step", "positive"]),
+    (["run", "{chain}", "--step", "fast"], ["--step", "not a number"]),
+    (["run", "{chain}", "--algorithm", "newton"], ["--algorithm"]),
+    (["run", "{chain}", "--record", "gain.nothing"], ["'gain'", "'nothing'"]),
+    (["run", "{chain}", "--record", "gainy"], ["COMPONENT.VARIABLE"]),
+    (["run", "{chain}", "--out", "{dir}/x.txt"], ["--out", ".csv"]),
+    (["run", "{missing}"], ["'road'", "run `cosim build` first"]),
+    (["run", "{out_to_out}"], ["gain.y", "output"]),
+    (["check", "{out_to_out}"], ["gain.y", "output"]),
+    (["run", "{failing}"], ["'gain'", "t = 0.004 s", "fmi2DoStep"]),
+    (["info", "{dir}/nope.fmu"], ["nope.fmu"]),
+    (["export", "{chain}", "--out", "{dir}/x.zip"], [".ssp"]),
+    (["frobnicate"], ["frobnicate"]),
+])
+def test_user_errors_are_one_line_with_exit_status_2(systems, args, fragments):
+    proc = cosim(*[a.format(**systems) for a in args])
+    assert_user_error(proc, *fragments)
