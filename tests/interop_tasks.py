@@ -184,8 +184,11 @@ def simulate(path, columns: list[str], algorithm: str = "gauss-seidel",
     return {c: res[c].copy() for c in ["time", *columns] if c in res.columns}
 
 
-def libcosim_step_fmu(fmu: str, step: float, n: int) -> dict:
-    """Load one FMU in libcosim, step it ``n`` times; return status and real outputs."""
+def libcosim_step_fmu(fmu: str, step: float, n: int, start: dict | None = None) -> dict:
+    """Load one FMU in libcosim, set ``start`` values by name, step it ``n`` times.
+
+    Returns whether the steps succeeded, the time reached and every Real output.
+    """
     from libcosimpy.CosimEnums import CosimVariableCausality, CosimVariableType
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
@@ -196,14 +199,20 @@ def libcosim_step_fmu(fmu: str, step: float, n: int) -> dict:
     index = ex.add_local_slave(CosimLocalSlave(fmu_path=fmu, instance_name="unit"))
     obs = CosimObserver.create_last_value()
     ex.add_observer(obs)
-    outputs = [v for v in ex.slave_variables(index)
+    variables = {v.name.decode(): v for v in ex.slave_variables(index)}
+    setters = {CosimVariableType.REAL.value: ex.real_initial_value,
+               CosimVariableType.INTEGER.value: ex.integer_initial_value,
+               CosimVariableType.BOOLEAN.value: ex.boolean_initial_value,
+               CosimVariableType.STRING.value: ex.string_initial_value}
+    for name, value in (start or {}).items():
+        v = variables[name]
+        setters[v.type](index, v.reference, value)
+    outputs = [v for v in variables.values()
                if v.causality == CosimVariableCausality.OUTPUT.value
                and v.type == CosimVariableType.REAL.value]
     ok = ex.step(n)
     values = obs.last_real_values(index, [v.reference for v in outputs])
-    status = ex.status()
-    return {"ok": bool(ok), "time": status.current_time / 1e9,
-            "error_code": int(status.error_code),
+    return {"ok": bool(ok), "time": ex.status().current_time / 1e9,
             "outputs": {v.name.decode(): x for v, x in zip(outputs, values)}}
 
 
@@ -253,10 +262,16 @@ def ecos_runs() -> str | None:
     return None
 
 
-def run_ecos(ssp: Path, step: float, stop: float) -> Path:
-    """Run ``ecos simulate`` on an .ssp with only PATH set; return the CSV it wrote."""
+def run_ecos(ssp: Path, step: float, stop: float, parameter_set: str | None = None) -> Path:
+    """Run ``ecos simulate`` on an .ssp with only PATH set; return the CSV it wrote.
+
+    ecos applies a component's inline parameter binding only when its ParameterSet is
+    named with ``--parameterSet``.
+    """
     cmd = [str(ecos_cli()), "simulate", "--path", str(ssp), "--stepSize", repr(step),
            "--stopTime", repr(stop), "--noParallel", "-l", "warn"]
+    if parameter_set:
+        cmd += ["--parameterSet", parameter_set]
     proc = subprocess.run(cmd, capture_output=True, text=True, cwd=ssp.parent,
                           env={"PATH": "/usr/bin:/bin"}, timeout=600)
     csv = ssp.with_suffix(".csv")
@@ -267,10 +282,47 @@ def run_ecos(ssp: Path, step: float, stop: float) -> Path:
 
 
 def read_ecos_csv(csv: Path) -> dict:
-    """ecos's CSV as ``{"time": ..., "component.variable": ...}`` arrays."""
+    """ecos's CSV as ``{"time": ..., "component.variable": ...}`` arrays (Real columns)."""
     import numpy as np
     with open(csv) as f:
         header = [h.strip() for h in f.readline().split(",")]
-    data = np.loadtxt(csv, delimiter=",", skiprows=1, ndmin=2)
-    names = [h.split("[", 1)[0].replace("::", ".", 1) for h in header]
-    return {n: data[:, i] for i, n in enumerate(names)}
+    keep = [i for i, h in enumerate(header) if h == "time" or h.endswith("[REAL]")]
+    data = np.loadtxt(csv, delimiter=",", skiprows=1, ndmin=2, usecols=keep)
+    names = [header[i].removesuffix("[REAL]").replace("::", ".", 1) for i in keep]
+    return {n: data[:, k] for k, n in enumerate(names)}
+
+
+def parameter_set_names(ssp: Path) -> set[str]:
+    """Names of the inline ``ssv:ParameterSet``s of an .ssp's SystemStructure.ssd."""
+    from lxml import etree
+    with zipfile.ZipFile(ssp) as z:
+        root = etree.fromstring(z.read("SystemStructure.ssd"))
+    ns = {"ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues"}
+    return {p.get("name") for p in root.iterfind(".//ssv:ParameterSet", ns)}
+
+
+def export_ssp(ssd: str, out: str) -> str:
+    """``cosim export`` in this process (run it fresh: it loads the FMUs' descriptions)."""
+    from cosim.inspect import export_ssp as export
+    return str(export(ssd, out))
+
+
+def hoist_namespaces(ssp: Path, out: Path) -> Path:
+    """Copy an .ssp with every namespace declared on the root element of its SSD.
+
+    libcosim's SSP parser (boost property_tree) takes an ``xmlns:osp`` declared on the
+    ``osp:Algorithm`` element for a child and fails with "Unknown algorithm: <xmlattr>".
+    The XML means the same either way.
+    """
+    from lxml import etree
+    with zipfile.ZipFile(ssp) as zin, zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as zout:
+        for info in zin.infolist():
+            data = zin.read(info)
+            if info.filename == "SystemStructure.ssd":
+                root = etree.fromstring(data)
+                nsmap = {k: v for el in root.iter() if isinstance(el.tag, str)
+                         for k, v in el.nsmap.items() if k}
+                etree.cleanup_namespaces(root, top_nsmap=nsmap)
+                data = etree.tostring(root, xml_declaration=True, encoding="UTF-8")
+            zout.writestr(info, data)
+    return out
