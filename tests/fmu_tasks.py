@@ -230,3 +230,8 @@ def build_once(base):
         build(out)
         done.touch()
     return out
+
+
+def batch(calls):
+    """Run several tasks of this module in one child: ``[(name, args, kwargs)]``."""
+    return [globals()[name](*args, **kwargs) for name, args, kwargs in calls]

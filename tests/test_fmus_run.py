@@ -1,0 +1,256 @@
+"""The FMUs at run time, each load in a fresh process: simulation, feedthrough,
+whole-state save/restore, accuracy against closed forms and independent solvers,
+independent instances, and no module collision with a foreign PythonFMU FMU."""
+import math
+
+import numpy as np
+import pytest
+from fmpy import read_model_description
+from scipy.integrate import solve_ivp
+from scipy.linalg import solve
+
+from tests import fmu_tasks
+from tests.fresh import run_fresh
+
+UNITS = ["Road", "Manoeuvre", "Table", "Tyre", "QuarterCar", "HalfCarRoll",
+         "LqrQuarterCar", "LqrHalfCar", "PressureController", "PneumaticActuator",
+         "Reservoir"]
+P_ATM, P_BIAS, AB = 101356.0, 450e3, 0.0129
+KGF_MM = 9806.65
+
+
+@pytest.fixture(scope="session")
+def fmu_dir(tmp_path_factory):
+    return fmu_tasks.build_once(tmp_path_factory.getbasetemp())
+
+
+@pytest.fixture(scope="module")
+def csv_file(tmp_path_factory):
+    path = tmp_path_factory.mktemp("table") / "data.csv"
+    path.write_text("time,a,b\n0,0,10\n1,2,10\n3,-2,20\n")
+    return path
+
+
+def _fmu(fmu_dir, unit):
+    return str(fmu_dir / f"{unit}.fmu")
+
+
+def _start(unit, csv_file):
+    return {"Table": {"file": str(csv_file)}, "Road": {"kind": "bump"},
+            "Manoeuvre": {"kind": "dlc"}}.get(unit, {})
+
+
+def test_simulate_fmu_runs_every_unit(fmu_dir, csv_file):
+    calls = [("simulate", (_fmu(fmu_dir, u), 5e-3, 1.0, _start(u, csv_file)), {})
+             for u in UNITS]
+    for unit, (names, rows) in zip(UNITS, run_fresh("tests.fmu_tasks:batch", calls)):
+        a = np.array(rows)
+        assert a.shape[0] == 201 and np.all(np.isfinite(a)), unit
+        assert np.allclose(a[:, 0], np.arange(201) * 5e-3), unit
+
+
+def test_only_declared_outputs_feed_through(fmu_dir):
+    units = [u for u in UNITS if u not in ("Road", "Manoeuvre", "Table")]
+    calls = [("probe_feedthrough", (_fmu(fmu_dir, u),), {}) for u in units]
+    for unit, probe in zip(units, run_fresh("tests.fmu_tasks:batch", calls)):
+        md = read_model_description(_fmu(fmu_dir, unit), validate=False)
+        declared = {u.variable.name: {d.name for d in u.dependencies} for u in md.outputs}
+        moved = set()
+        for inp, outs in probe.items():
+            for o in outs:
+                assert inp in declared[o], f"{unit}.{o} feeds through {inp} undeclared"
+                moved.add((inp, o))
+        if unit == "QuarterCar":   # eq (2): the wheel feels both forces at once
+            assert {("F_tyre", "a_u"), ("F_act", "a_u"), ("F_act", "a_s")} <= moved
+        if unit == "LqrQuarterCar":
+            assert {i for i, _ in moved} == {"defl", "v_s", "defl_tyre", "v_u"}
+
+
+STATEFUL = {
+    "QuarterCar": [{"F_act": 1000.0, "F_tyre": 0.0}, {"F_act": -500.0, "F_tyre": 200.0}],
+    "HalfCarRoll": [{"a_y": 0.5, "F_r": 100.0}, {"a_y": -0.3, "F_l": 50.0}],
+    "PneumaticActuator": [{"v_reg": 7.0, "defl_rate": 0.05}, {"v_reg": 2.0, "defl": 0.01}],
+    "PressureController": [{"F_des": 2000.0, "p": 560e3}, {"F_des": -1500.0, "p": 540e3}],
+    "Reservoir": [{"m_dot_1": 0.01}, {"m_dot_2": 0.02}],
+    "Tyre": [{"z_r": 0.01}, {"z_r": 0.03}],
+    "Road": [{}],
+}
+
+
+@pytest.mark.parametrize("serialize", [False, True])
+def test_save_step_restore_step_is_bit_identical(fmu_dir, serialize):
+    starts = {"Road": {"kind": "iso8608", "t0": 0.0, "fade": 0.0}}
+    calls = [("save_restore", (_fmu(fmu_dir, u), starts.get(u, {}), seq, 2e-3, 7, 9),
+              {"serialize": serialize}) for u, seq in STATEFUL.items()]
+    for unit, (first, second) in zip(STATEFUL, run_fresh("tests.fmu_tasks:batch", calls)):
+        assert first == second, unit                      # bitwise: floats compared ==
+        assert len({tuple(r) for r in first}) > 1, unit   # and the trace really moved
+
+
+def _quarter_car_rhs(Ms, Mu, ks, bs, F_tyre, F_act):
+    """Eqs (1)-(2) with the tyre force as an input, written out independently."""
+    def f(t, x):
+        zs, vs, zu, vu = x
+        Fs = ks * (zs - zu) + bs * (vs - vu)
+        return [vs, (-Fs + F_act) / Ms, vu, (Fs - F_act + F_tyre) / Mu]
+    return f
+
+
+def test_quarter_car_exact_for_1_5_10_ms_against_solve_ivp(fmu_dir):
+    Ms, Mu, ks, bs = 2305.0, 325.0, 42 * KGF_MM, 2 * 0.35 * math.sqrt(42 * KGF_MM * 2305.0)
+    inputs = {"F_tyre": 800.0, "F_act": 1500.0}
+    names = ["z_s", "v_s", "z_u", "v_u", "a_s", "defl"]
+    calls = [("run_inputs", (_fmu(fmu_dir, "QuarterCar"), {}, [(0.0, inputs)], h, 0.2,
+                             names), {}) for h in (1e-3, 5e-3, 1e-2)]
+    ref = solve_ivp(_quarter_car_rhs(Ms, Mu, ks, bs, **inputs), (0, 0.2), [0, 0, 0, 0],
+                    method="DOP853", rtol=1e-12, atol=1e-15, dense_output=True)
+    for h, (t, rows) in zip((1e-3, 5e-3, 1e-2), run_fresh("tests.fmu_tasks:batch", calls)):
+        rows = np.array(rows)
+        x = ref.sol(np.array(t)).T
+        scale = np.abs(x).max(axis=0)
+        err = np.abs(rows[:, :4] - x).max(axis=0) / scale
+        assert err.max() < 1e-8, (h, err)
+        a_s = (-(ks * (x[:, 0] - x[:, 2]) + bs * (x[:, 1] - x[:, 3])) + 1500.0) / Ms
+        # row 0 is read before the inputs are first set; a_s feeds through F_act after
+        assert np.allclose(rows[1:, 4], a_s[1:], rtol=1e-7, atol=1e-9 * abs(a_s).max())
+        assert np.allclose(rows[:, 5], x[:, 0] - x[:, 2], atol=1e-8 * scale[0])
+
+
+def test_actuator_1_5_10_ms_match_a_0_1_ms_run(fmu_dir):
+    schedule = [(0.0, {"v_reg": 7.0}), (0.05, {"v_reg": 2.0}), (0.12, {"v_reg": 5.5})]
+    names = ["p", "F_act", "m_dot"]
+    steps = (1e-4, 1e-3, 5e-3, 1e-2)
+    calls = [("run_inputs", (_fmu(fmu_dir, "PneumaticActuator"), {}, schedule, h, 0.2,
+                             names), {}) for h in steps]
+    runs = run_fresh("tests.fmu_tasks:batch", calls)
+    t_ref, ref = np.array(runs[0][0]), np.array(runs[0][1])
+    p_fine = dict(zip(np.round(t_ref, 6), ref[:, 0]))
+    assert ref[:, 0].max() - ref[:, 0].min() > 1e5      # it really filled and vented
+    for h, (t, rows) in zip(steps[1:], runs[1:]):
+        p = np.array(rows)[:, 0]
+        p_at = np.array([p_fine[round(x, 6)] for x in t])
+        err = np.abs(p - p_at).max()
+        assert err < 1e-6 * p_at.max() + 1.0, (h, err)
+        # the force is the pressure about the preload times the area (INTERFACES.md)
+        assert np.allclose(np.array(rows)[:, 1], (p - P_ATM - P_BIAS) * AB, atol=1e-6)
+
+
+def _paper_quarter_car(Ms, Mu, ks, kt, bs):
+    A = np.array([[0, 1, 0, -1], [-ks / Ms, -bs / Ms, 0, bs / Ms], [0, 0, 0, 1],
+                  [ks / Mu, bs / Mu, -kt / Mu, -bs / Mu]])
+    B = np.array([[0], [1 / Ms], [0], [-1 / Mu]])
+    return A, B
+
+
+def test_lqr_gains_match_python_control(fmu_dir):
+    control = pytest.importorskip("control")
+    Ms, Mu, ks, kt = 2305.0, 325.0, 42 * KGF_MM, 112 * KGF_MM
+    bs = 2 * 0.35 * math.sqrt(ks * Ms)
+    calls = [("initial_values", (_fmu(fmu_dir, "LqrQuarterCar"), {"defl": 0.01},
+                                 ["K1", "K2", "K3", "K4", "F_des"]), {}),
+             ("initial_values", (_fmu(fmu_dir, "LqrHalfCar"), {"alpha_s": 0.01},
+                                 [f"K_{s}_{i}" for s in "rl" for i in range(1, 5)]
+                                 + ["F_r_des", "F_l_des"]), {})]
+    qc, hc = run_fresh("tests.fmu_tasks:batch", calls)
+    A, B = _paper_quarter_car(Ms, Mu, ks, kt, bs)
+    C1, D1 = A[1:2], B[1:2]                       # z̈s = C1 x + D1 Fa, eq (1)
+    Q = C1.T @ C1 + np.diag([1e4, 100, 1.5e5, 100])
+    K, _, _ = control.lqr(A, B, Q, D1.T @ D1, C1.T @ D1)
+    assert np.allclose(qc[:4], K[0], rtol=1e-6)
+    assert qc[4] == pytest.approx(-K[0, 0] * 0.01, rel=1e-9)
+    # half car, eqs (5)-(6) with Is' = Is + Ms h2², Iu' = Iu + Mu h1²
+    Ms, Mu, Is, Iu, s, t, h1, h2, g = 4610.0, 650.0, 6500.0, 900.0, 0.807, 2.014, .8, 1.6, 9.81
+    k_s, k_t = 2 * 42 * KGF_MM * s**2 / 4, 2 * 112 * KGF_MM * t**2 / 4
+    b_s = 2 * (2 * 0.35 * math.sqrt(42 * KGF_MM * Ms / 2)) * s**2 / 4
+    Isp, Iup = Is + Ms * h2**2, Iu + Mu * h1**2
+    A = np.array([[0, 1, 0, 0],
+                  [(-k_t - k_s + Mu * g * h1) / Iup, -b_s / Iup, k_s / Iup, b_s / Iup],
+                  [0, 0, 0, 1],
+                  [k_s / Isp, b_s / Isp, (-k_s + Ms * g * h2) / Isp, -b_s / Isp]])
+    B = np.array([[0, 0], [-s / 2 / Iup, s / 2 / Iup], [0, 0], [s / 2 / Isp, -s / 2 / Isp]])
+    K, _, _ = control.lqr(A, B, np.diag([16, 16, 4e4, 16]), np.diag([1e-9, 1e-9]))
+    assert np.allclose(np.reshape(hc[:8], (2, 4)), K, rtol=1e-5)
+    assert hc[8:] == pytest.approx(list(-K[:, 2] * 0.01), rel=1e-6)
+
+
+def test_half_car_static_roll_against_hand_solved_equilibrium(fmu_dir):
+    calls = [("run_inputs", (_fmu(fmu_dir, "HalfCarRoll"), {}, [(0.0, {"a_y": 1.0})],
+                             1e-2, 80.0, ["alpha_u", "alpha_s", "defl_r", "defl_l"]), {})]
+    (_, rows), = run_fresh("tests.fmu_tasks:batch", calls)
+    Ms, Mu, s, t, h1, h2, g = 4610.0, 650.0, 0.807, 2.014, 0.8, 1.6, 9.81
+    k_s, k_t = 2 * 42 * KGF_MM * s**2 / 4, 2 * 112 * KGF_MM * t**2 / 4
+    # 0 = -k_t a1 + k_s (a2 - a1) + Mu ay h1 + Mu g h1 a1 ; 0 = -k_s (a2 - a1) + Ms h2 (ay + g a2)
+    M = np.array([[-k_t - k_s + Mu * g * h1, k_s], [k_s, -k_s + Ms * g * h2]])
+    a1, a2 = solve(M, [-Mu * h1, -Ms * h2])
+    end = rows[-1]
+    assert end[0] == pytest.approx(a1, rel=1e-3) and end[1] == pytest.approx(a2, rel=1e-3)
+    assert a2 == pytest.approx(0.137, rel=0.02)            # PHYSICS.md §3
+    assert end[2] == pytest.approx(s / 2 * (a2 - a1), rel=1e-3) and end[3] == -end[2]
+
+
+def test_signal_units_and_algebraic_units_against_closed_forms(fmu_dir, csv_file):
+    calls = [
+        ("simulate", (_fmu(fmu_dir, "Road"), 1e-3, 1.0,
+                      {"kind": "bump", "amplitude": 0.05, "t0": 0.5, "duration": 0.25}), {}),
+        ("simulate", (_fmu(fmu_dir, "Table"), 0.01, 4.0, {"file": str(csv_file)}), {}),
+        ("simulate", (_fmu(fmu_dir, "Manoeuvre"), 1e-3, 8.0, {"kind": "dlc"}), {}),
+        ("run_inputs", (_fmu(fmu_dir, "Reservoir"), {}, [(0.0, {"m_dot_1": 0.01,
+                        "m_dot_2": 0.005})], 1e-2, 2.0, ["p_supply", "m_used"]), {}),
+        ("initial_values", (_fmu(fmu_dir, "Tyre"), {"z_r": 0.01, "v_r": 0.2, "ct": 500.0},
+                            ["F_tyre", "defl_tyre", "contact"]), {}),
+        ("initial_values", (_fmu(fmu_dir, "Tyre"), {"z_r": -0.05},
+                            ["F_tyre", "contact"]), {}),
+        ("initial_values", (_fmu(fmu_dir, "PressureController"), {"F_des": 2000.0},
+                            ["p_des", "v_reg"]), {}),
+    ]
+    road, table, dlc, res, tyre, lift, ctrl = run_fresh("tests.fmu_tasks:batch", calls)
+    t, z, v = np.array(road[1]).T
+    inside = (t >= 0.5) & (t <= 0.75)
+    w = 2 * np.pi / 0.25
+    assert np.allclose(z, np.where(inside, 0.025 * (1 - np.cos(w * (t - 0.5))), 0), atol=1e-12)
+    assert np.allclose(v, np.where(inside, 0.025 * w * np.sin(w * (t - 0.5)), 0), atol=1e-10)
+    t, y1, y2 = np.array(table[1])[:, :3].T
+    assert np.allclose(y1, np.interp(t, [0, 1, 3], [0, 2, -2]), atol=1e-12)
+    assert np.allclose(y2, np.interp(t, [0, 1, 3], [10, 10, 20]), atol=1e-12)
+    assert np.all(np.array(table[1])[:, 3:-1] == 0.0)      # y[3].. unused, n_columns last
+    a_y = np.array(dlc[1])[:, 1]
+    V = 50 / 3.6                                           # PHYSICS.md §6, x 1/10
+    assert abs(a_y).max() == pytest.approx(0.1 * V**2 * 2 * np.pi * 3.5 / 25**2, rel=1e-3)
+    t, p, m_used = np.array(res[0]), *np.array(res[1]).T
+    m0 = (900e3 + P_ATM) * 0.090 / (287.0 * 298.0)
+    assert np.allclose(m_used, 0.015 * t, rtol=1e-12, atol=1e-15)
+    assert np.allclose(p, (m0 - 0.015 * t) * 287.0 * 298.0 / 0.090, rtol=1e-12)
+    assert tyre[0] == pytest.approx(112 * KGF_MM * 0.01 + 500.0 * 0.2, rel=1e-12)
+    assert tyre[1:] == [pytest.approx(-0.01), True]
+    assert lift == [pytest.approx(-(2305 + 325) * 9.81), False]
+    assert ctrl[0] == pytest.approx(P_ATM + P_BIAS + 2000.0 / AB, rel=1e-12)
+    assert 0.0 <= ctrl[1] <= 10.0
+
+
+def test_two_instances_in_one_process_stay_independent(fmu_dir):
+    names = ["z_s", "z_u"]
+    ra, rb = run_fresh("tests.fmu_tasks:two_instances", _fmu(fmu_dir, "QuarterCar"),
+                       {"Ms": 2305.0}, {"Ms": 1000.0}, {"F_act": 1000.0}, 1e-2, 30, names)
+    ks, Mu = 42 * KGF_MM, 325.0
+    for Ms, rows in ((2305.0, ra), (1000.0, rb)):
+        bs = 2 * 0.35 * math.sqrt(ks * 2305.0)
+        ref = solve_ivp(_quarter_car_rhs(Ms, Mu, ks, bs, 0.0, 1000.0), (0, 0.3),
+                        [0, 0, 0, 0], rtol=1e-12, atol=1e-15, t_eval=np.arange(1, 31) * 1e-2,
+                        method="DOP853")
+        assert np.allclose(np.array(rows), ref.y[[0, 2]].T, rtol=1e-7, atol=1e-12), Ms
+    assert not np.allclose(ra, rb)
+
+
+@pytest.fixture(scope="module")
+def foreign_fmu(tmp_path_factory):
+    return run_fresh("tests.fmu_tasks:build_foreign", str(tmp_path_factory.mktemp("foreign")))
+
+
+@pytest.mark.parametrize("ours_first", [True, False])
+def test_no_collision_with_a_foreign_pythonfmu_fmu(fmu_dir, foreign_fmu, ours_first):
+    y, F, models_file, fmus_mods = run_fresh("tests.fmu_tasks:foreign_and_ours", foreign_fmu,
+                                             _fmu(fmu_dir, "Tyre"), ours_first)
+    assert y == 21.0                        # the foreign models.gain: 7 u with u = 3
+    assert F == pytest.approx(2.0e5 * 0.01)  # our tyre with kt set, z_r = 1 cm
+    assert models_file is not None and "pneusim" not in models_file
+    assert fmus_mods == []                  # no top-level fmus from our FMU
