@@ -100,3 +100,16 @@ def write_system(fmu, path, kind="chain", stop=0.01, step=0.001, fail_at=None):
     elif kind == "out_to_out":
         s.connect("src.ramp", "gain.y")
     return str(cosim.ssp.write(s, path))
+
+
+def example(ssd, stop, step, params=None, record=None):
+    """Run an example system with overrides; return the recorded columns."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        res = cosim.simulate(ssd, stop=stop, step=step, params=params, record=record)
+    return _columns(res)
+
+
+def example_steps(ssd, stop, steps, params=None, record=None):
+    """:func:`example` at several steps in one process (the same FMUs, freshly loaded)."""
+    return [example(ssd, stop, h, params, record) for h in steps]

@@ -1,0 +1,107 @@
+"""Accuracy of the co-simulated quarter car against one ODE assembled by hand.
+
+The reference is the quarter car of PHYSICS.md §1 with the tyre of INTERFACES.md
+(lift-off included), written out below as a single ODE and integrated by
+``scipy.integrate.solve_ivp`` (DOP853, rtol 1e-10); the LQR gain comes from
+python-control's ``lqr`` with the cross term of index (4). Parameters are read from the
+FMUs' model descriptions (their start values), so both sides use the same numbers.
+The co-simulation holds the tyre force over each step, a first-order error in ``h``.
+"""
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from tests.fresh import ROOT, run_fresh
+
+FMUS = ROOT / "build" / "fmus"
+pytestmark = pytest.mark.skipif(not (FMUS / "QuarterCar.fmu").exists(),
+                                reason="run `cosim build` first (build/fmus)")
+BUMP = {"road.kind": "bump", "road.amplitude": 0.05, "road.t0": 0.1, "road.duration": 0.25}
+ISO = {"road.kind": "iso8608", "road.iso_class": "C", "road.speed": 60 / 3.6, "road.seed": 3}
+STEPS = (1e-3, 5e-4, 2.5e-4)
+RECORD = ["car.a_s", "car.z_s", "car.z_u"]
+
+
+def _starts(fmu, names):
+    from cosim import modeldesc
+
+    md = modeldesc.read(FMUS / fmu)
+    return {n: float(md.variables[n].start) for n in names}
+
+
+def _road(params):
+    if params["road.kind"] == "bump":
+        A, t0, T = params["road.amplitude"], params["road.t0"], params["road.duration"]
+
+        def road(t):  # zr = (A/2)(1 - cos(2π(t - t0)/T)) on [t0, t0 + T]
+            w, inside = 2 * np.pi / T, (t >= t0) & (t <= t0 + T)
+            return (np.where(inside, A / 2 * (1 - np.cos(w * (t - t0))), 0.0),
+                    np.where(inside, A / 2 * w * np.sin(w * (t - t0)), 0.0))
+        return road
+    from models.road import Road, RoadParams  # the disturbance signal only
+
+    model = Road(RoadParams(kind="iso8608", iso_class="C", speed=params["road.speed"],
+                            seed=params["road.seed"]))
+    return model.zv
+
+
+def _lqr_gain(p, rho):
+    import control
+
+    Ms, Mu, ks, kt, bs = (p[k] for k in ("Ms", "Mu", "ks", "kt", "bs"))
+    # x = [zs - zu, żs, zu - zr, żu], u = Fa (eqs 1-3)
+    A = np.array([[0, 1, 0, -1],
+                  [-ks / Ms, -bs / Ms, 0, bs / Ms],
+                  [0, 0, 0, 1],
+                  [ks / Mu, bs / Mu, -kt / Mu, -bs / Mu]])
+    B = np.array([[0], [1 / Ms], [0], [-1 / Mu]])
+    C1, D1 = A[1:2], B[1:2]  # z̈s = C1 x + D1 Fa
+    Q = C1.T @ C1 + np.diag(rho)
+    K, _, _ = control.lqr(A, B, Q, D1.T @ D1, C1.T @ D1)
+    return np.asarray(K).ravel()
+
+
+def reference(params, stop, lqr=False):
+    """Sprung acceleration (m/s²) of the hand-assembled ODE, as a function of time."""
+    p = _starts("QuarterCar.fmu", ["Ms", "Mu", "ks", "bs"])
+    tyre = _starts("Tyre.fmu", ["kt", "ct", "F_static"])
+    p["kt"] = tyre["kt"]
+    K = _lqr_gain(p, [_starts("LqrQuarterCar.fmu", [f"rho{i}"])[f"rho{i}"] for i in range(1, 5)]) \
+        if lqr else None
+    road = _road(params)
+
+    def force(t, x):  # scalar t and x of shape (4,), or arrays t (n,) and x (4, n)
+        zs, vs, zu, vu = x
+        zr, vr = road(t)
+        F_tyre = np.maximum(tyre["kt"] * (zr - zu) + tyre["ct"] * (vr - vu), -tyre["F_static"])
+        Fa = 0.0 if K is None else -(K[0] * (zs - zu) + K[1] * vs + K[2] * (zu - zr) + K[3] * vu)
+        a_s = (-p["ks"] * (zs - zu) - p["bs"] * (vs - vu) + Fa) / p["Ms"]
+        a_u = (p["ks"] * (zs - zu) + p["bs"] * (vs - vu) - Fa + F_tyre) / p["Mu"]
+        return a_s, a_u
+
+    def rhs(t, x):
+        a_s, a_u = force(t, x)
+        return [x[1], a_s, x[3], a_u]
+
+    sol = solve_ivp(rhs, (0, stop), np.zeros(4), method="DOP853", rtol=1e-10, atol=1e-12,
+                    dense_output=True, max_step=1e-3)
+    return lambda ts: force(ts, sol.sol(ts))[0]
+
+
+@pytest.mark.parametrize("system, road, stop", [
+    ("quarter_car_passive", BUMP, 1.0), ("quarter_car_lqr", BUMP, 1.0),
+    ("quarter_car_passive", ISO, 1.0), ("quarter_car_lqr", ISO, 1.0)],
+    ids=["passive-bump", "lqr-bump", "passive-iso", "lqr-iso"])
+def test_sprung_acceleration_converges_to_the_reference(system, road, stop):
+    ssd = str(ROOT / "examples" / f"{system}.ssd")
+    ref = reference(road, stop, lqr=system.endswith("lqr"))
+    errors = []
+    for r in run_fresh("tests.cosim_tasks:example_steps", ssd, stop, STEPS, road, RECORD):
+        a_ref = ref(r["time"])
+        errors.append(np.sqrt(np.mean((r["car.a_s"] - a_ref) ** 2)) / np.sqrt(np.mean(a_ref ** 2)))
+    print(system, road["road.kind"], ["%.4f" % e for e in errors])
+    assert errors[0] < 0.06, errors
+    assert errors[-1] < 0.02, errors
+    assert errors[0] / errors[1] > 1.8 and errors[1] / errors[2] > 1.8, errors
