@@ -154,10 +154,11 @@ def split_state_space(p):
         For ``u = [F_tyre (N, road on wheel, up), F_act (N, pushes masses apart)]``.
     C : ndarray, shape (8, 4)
     D : ndarray, shape (8, 2)
-        For ``y = SPLIT_OUTPUTS`` (m, m/s, m/s²). The accelerations ``a_s`` and ``a_u``
-        have direct feedthrough from both forces (rows 2 and 5 of ``D`` are nonzero),
-        so a co-simulation master must treat ``F_tyre``/``F_act`` → ``a_s``/``a_u`` as
-        algebraic dependencies; all other outputs depend on the state only.
+        For ``y = SPLIT_OUTPUTS`` (m, m/s, m/s²). The accelerations have direct
+        feedthrough: ``a_s`` from ``F_act`` only (the tyre force acts on the wheel),
+        ``a_u`` from both forces (rows 2 and 5 of ``D``), so a co-simulation master must
+        treat those input → output pairs as algebraic dependencies; all other outputs
+        depend on the state only.
     """
     Ms, Mu, ks, bs = p.Ms, p.Mu, p.ks, p.bs
     A = np.array([
