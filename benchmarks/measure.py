@@ -1,0 +1,146 @@
+"""The four measurements of ``make bench``; each returns plain dicts for the report.
+
+Every run that loads FMUs is a subprocess (a fresh interpreter). Repeats are bounded
+by a time budget per measurement: up to ``repeats`` runs, fewer when one run is so long
+that the next would overrun the budget (the report gives the count ``n`` of each
+median). Contenders that are compared with each other run in interleaved rounds, so a
+change of load on the machine touches all of them alike.
+"""
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+from benchmarks import external
+from benchmarks.scaling import write_scaled
+from benchmarks.timing import ROOT, median, python_cmd, run_process
+
+EXAMPLES = ("quarter_car_passive", "quarter_car_lqr", "quarter_car_pneumatic",
+            "half_car_passive", "half_car_lqr", "half_car_pneumatic")
+
+
+def _rounds(runners, repeats, budget):
+    """Run every ``runner()`` once per round, up to ``repeats`` rounds within ``budget`` s.
+
+    Returns ``{name: [result, ...]}``; a runner that raises is recorded as its error
+    message and not run again.
+    """
+    out = {name: [] for name in runners}
+    failed = {}
+    t0 = time.perf_counter()
+    for k in range(repeats):
+        round_start = time.perf_counter()
+        for name, run in runners.items():
+            if name in failed:
+                continue
+            try:
+                out[name].append(run())
+            except Exception as exc:  # a tool that cannot run is reported, not fatal
+                failed[name] = str(exc).splitlines()[0][:300]
+        spent, last = time.perf_counter() - t0, time.perf_counter() - round_start
+        if spent + last > budget:
+            break
+    return out, failed
+
+
+def examples(stop, repeats, budget):
+    """Item 1: each example over ``stop`` s at its own steps, instrumented, whole process."""
+    rows = []
+    for name in EXAMPLES:
+        ssd = ROOT / "examples" / f"{name}.ssd"
+        cmd = python_cmd("benchmarks.worker", "master", ssd, "--stop", stop, "--instrument")
+        runs, failed = _rounds({name: lambda cmd=cmd: run_process(cmd)}, repeats, budget)
+        if failed:
+            rows.append({"system": name, "error": failed[name]})
+            continue
+        walls = [w for w, _, _ in runs[name]]
+        info = [j for _, _, j in runs[name]]
+        share = [(j["stepping"] - j["fmi_stepping"]) / j["stepping"] for j in info]
+        rows.append({
+            "system": name, "n": len(walls), "stop": stop,
+            "process_wall": median(walls), "process_cpu": median(c for _, c, _ in runs[name]),
+            "simulate": median(j["simulate"] for j in info),
+            "stepping": median(j["stepping"] for j in info),
+            "master_share": median(share),
+            "steps": info[0]["samples"] - 1,
+            "fmi_calls": info[0]["fmi_calls"],
+            "fmi_seconds": {k: median(j["fmi_seconds"][k] for j in info)
+                            for k in info[0]["fmi_seconds"]},
+        })
+    return rows
+
+
+def tools(stop, repeats, budget, out_dir, step=1e-3):
+    """Item 2: the exported quarter-car pneumatic .ssp in four masters, whole processes."""
+    ssp = external.export(ROOT / "examples" / "quarter_car_pneumatic.ssd", out_dir / "interop")
+    ssd = ssp.with_suffix("") / "SystemStructure.ssd"
+    runners = {
+        "our master (cosim.simulate)": lambda: run_process(
+            python_cmd("benchmarks.worker", "master", ssp, "--stop", stop)),
+        "minimal fmpy loop": lambda: run_process(
+            python_cmd("benchmarks.minimal_loop", ssp, "--stop", stop)),
+        "libcosim (libcosimpy 0.0.6)": lambda: run_process(
+            python_cmd("benchmarks.worker", "libcosim", ssd, "--stop", stop, "--step", step)),
+    }
+    if external.ecos_executable() is not None:
+        # only PATH: the shimmed FMUs need no environment (docs/interop.md)
+        runners["ecos (ecospy 0.7.2)"] = lambda: run_process(
+            external.ecos_cmd(ssp, stop, step), env={"PATH": "/usr/bin:/bin"})
+    runs, failed = _rounds(runners, repeats, budget)
+    rows = []
+    for name, rs in runs.items():
+        if not rs:
+            rows.append({"tool": name, "error": failed.get(name, "no run")})
+            continue
+        inner = [j for _, _, j in rs if j]
+        inner_key = "stepping" if inner and "stepping" in inner[0] else "run"
+        rows.append({"tool": name, "n": len(rs), "stop": stop,
+                     "process_wall": median(w for w, _, _ in rs),
+                     "process_cpu": median(c for _, c, _ in rs),
+                     "loop": median(j[inner_key] for j in inner) if inner else None,
+                     "error": failed.get(name)})
+    return {"ssp": str(ssp.relative_to(ROOT)) if ssp.is_relative_to(ROOT) else str(ssp),
+            "rows": rows}
+
+
+def monolithic(stop, repeats, budget):
+    """Item 3: the same closed loop as one scipy ODE, and the models stepped without FMI."""
+    runners = {mode: (lambda mode=mode: run_process(
+        python_cmd("benchmarks.monolithic", "--stop", stop, "--mode", mode)))
+        for mode in ("ode", "stepped")}
+    runs, failed = _rounds(runners, repeats, budget)
+    rows = []
+    for mode, rs in runs.items():
+        if not rs:
+            rows.append({"mode": mode, "error": failed.get(mode)})
+            continue
+        rows.append({"mode": mode, "n": len(rs), "stop": stop,
+                     "process_wall": median(w for w, _, _ in rs),
+                     "run": median(j["run"] for _, _, j in rs),
+                     "nfev": rs[0][2].get("nfev")})
+    return rows
+
+
+def scaling(ns, stop, repeats, budget, out_dir, base="quarter_car_passive"):
+    """Item 4: N independent copies of ``base``; cost per car per base step (stepping only)."""
+    rows = []
+    for n in ns:
+        ssd = write_scaled(ROOT / "examples" / f"{base}.ssd", n, out_dir / "scaling")
+        cmd = python_cmd("benchmarks.worker", "master", ssd, "--stop", stop)
+        runs, failed = _rounds({n: lambda cmd=cmd: run_process(cmd)}, repeats, budget)
+        if failed:
+            rows.append({"N": n, "error": failed[n]})
+            continue
+        info = [j for _, _, j in runs[n]]
+        steps = info[0]["samples"] - 1
+        per = median(j["stepping"] for j in info) / (n * steps)
+        rows.append({"N": n, "n": len(info), "stop": stop, "steps": steps,
+                     "stepping": median(j["stepping"] for j in info),
+                     "per_car_step": per, "ssd": str(Path(ssd).name)})
+    good = [r for r in rows if "per_car_step" in r]
+    if good:
+        ref = median(r["per_car_step"] for r in good)
+        for r in good:
+            r["vs_median"] = r["per_car_step"] / ref - 1.0
+    return {"base": base, "rows": rows,
+            "within_25": bool(good) and all(abs(r["vs_median"]) <= 0.25 for r in good)}

@@ -1,0 +1,135 @@
+"""Where the time goes: cProfile of a master run, and micro-timings of the FMUs' work.
+
+    python -m benchmarks.profile SYSTEM --stop 2      # prints one JSON line
+
+The FMUs are PythonFMU FMUs and run in the master's interpreter, so one cProfile run
+sees the master, fmpy/ctypes and the units' Python code together. Functions are grouped
+into the layers the report names (by the file they live in: the bundled copies of
+``models``/``fmus`` inside an FMU keep those directory names). cProfile's own overhead
+per Python call inflates many-small-call layers; the micro-timings (``timeit``, no
+profiler) give the unprofiled cost of single operations.
+"""
+from __future__ import annotations
+
+import argparse
+import cProfile
+import json
+import pstats
+import timeit
+
+LAYERS = (  # (layer, substring of the file path or function), first match wins
+    ("actuator sub-steps (models/pneumatic.py)", "models/pneumatic.py"),
+    ("pressure law (models/pressure_control.py)", "models/pressure_control.py"),
+    ("linear units, numpy (models/linear.py)", "models/linear.py"),
+    ("other models", "/models/"),
+    ("unit get/set/step (fmus/base.py)", "fmus/base.py"),
+    ("unit wrappers (fmus/*.py)", "/fmus/"),
+    ("PythonFMU runtime", "pythonfmu"),
+    ("master (cosim/)", "/cosim/"),
+    ("fmpy", "fmpy"),
+    ("numpy", "numpy"),
+)
+
+
+def _layer(filename, func):
+    where = f"{filename}:{func}"
+    for name, key in LAYERS:
+        if key in where:
+            return name
+    if filename == "~":
+        return "built-ins (ctypes calls, numpy C, ...)"
+    return "other Python"
+
+
+def profile_run(path, stop, top=20):
+    """cProfile ``cosim.simulate(path, stop)``; return layers and top functions by self time."""
+    import cosim
+
+    prof = cProfile.Profile()
+    prof.enable()
+    cosim.simulate(path, stop=stop)
+    prof.disable()
+    stats = pstats.Stats(prof).stats
+    total = sum(v[2] for v in stats.values())
+    layers, rows = {}, []
+    for (filename, line, func), (cc, nc, tt, ct, _) in stats.items():
+        layer = _layer(filename, func)
+        layers[layer] = layers.get(layer, 0.0) + tt
+        short = "/".join(filename.split("/")[-2:])
+        rows.append({"function": f"{short}:{line}({func})", "calls": nc, "self": tt,
+                     "cumulative": ct, "layer": layer})
+    rows.sort(key=lambda r: -r["self"])
+    return {"total": total, "layers": dict(sorted(layers.items(), key=lambda kv: -kv[1])),
+            "top": rows[:top]}
+
+
+def _per_call(stmt, number, **ns):
+    return min(timeit.repeat(stmt, globals=ns, number=number, repeat=5)) / number
+
+
+def micro():
+    """Unprofiled cost (s per call) of the units' per-step operations, in this process."""
+    import numpy as np
+
+    from fmus.pneumatic_actuator import PneumaticActuator
+    from fmus.quarter_car import QuarterCar
+    from models.linear import LinearUnit
+    from models.pneumatic import Actuator, PneumaticParams
+    from models.quarter_car import QuarterCarParams, split_state_space
+
+    A, B, C, D = split_state_space(QuarterCarParams())
+    unit = LinearUnit(A, B, C, D)
+    unit.step(np.zeros(2), 1e-3)
+    Ad, Bd = unit._cache[1e-3]
+    ad, bd, x, u = Ad.tolist(), Bd.tolist(), [0.0] * 4, [1.0, 2.0]
+    car = QuarterCar(instance_name="car")
+    car._sync()
+    vrs = [car._tables()[0]["Real"] and vr for vr, v in enumerate(car.VARIABLES)
+           if v.causality == "output"]
+    ins = [vr for vr, v in enumerate(car.VARIABLES) if v.causality == "input"]
+    act = Actuator(PneumaticParams())
+    out = {
+        "LinearUnit.step (numpy 4x4 @ + 4x2 @)": _per_call("unit.step(u2, 1e-3)", 20000,
+                                                           unit=unit, u2=np.ones(2)),
+        "same step, plain Python floats": _per_call(
+            "[sum(a*b for a, b in zip(r, x)) + s[0]*u[0] + s[1]*u[1] for r, s in zip(ad, bd)]",
+            20000, ad=ad, bd=bd, x=x, u=u),
+        "LinearUnit.output (8x4 @ + 8x2 @)": _per_call("unit.output(u2)", 20000, unit=unit,
+                                                       u2=np.ones(2)),
+        "QuarterCar.get_real, 8 outputs (clean)": _per_call("car.get_real(vrs)", 20000,
+                                                            car=car, vrs=vrs),
+        "QuarterCar.set_real, 2 inputs": _per_call("car.set_real(ins, [1.0, 2.0])", 20000,
+                                                   car=car, ins=ins),
+        "QuarterCar set 2 + get 8 (recomputes outputs)": _per_call(
+            "car.set_real(ins, [1.0, 2.0]); car.get_real(vrs)", 10000, car=car, ins=ins, vrs=vrs),
+        "QuarterCar.do_step 1 ms": _per_call("car.do_step(0.0, 1e-3)", 10000, car=car),
+    }
+    act.step(6.0, 0.0, 0.0, 1e6, 2.5e-4)
+    n0 = []
+    out["Actuator.step 0.25 ms, filling"] = _per_call(
+        "act.step(6.0, 0.0, 0.0, 1e6, 2.5e-4); n0.append(act.n_substeps)", 2000, act=act, n0=n0)
+    out["Actuator sub-steps per 0.25 ms step (filling)"] = sum(n0) / len(n0)
+    hold = Actuator(PneumaticParams())
+    n1 = []
+    out["Actuator.step 0.25 ms, near equilibrium"] = _per_call(
+        "act.step(5.0, 0.0, 0.0, 1e6, 2.5e-4); n1.append(act.n_substeps)", 2000, act=hold, n1=n1)
+    out["Actuator sub-steps per 0.25 ms step (equilibrium)"] = sum(n1) / len(n1)
+    pa = PneumaticActuator(instance_name="act")
+    pa._sync()
+    out["PneumaticActuator.do_step 0.25 ms (unit around Actuator.step)"] = _per_call(
+        "pa.do_step(0.0, 2.5e-4)", 2000, pa=pa)
+    return out
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(prog="python -m benchmarks.profile")
+    ap.add_argument("system")
+    ap.add_argument("--stop", type=float, default=2.0)
+    args = ap.parse_args(argv)
+    result = profile_run(args.system, args.stop)
+    result["micro"] = micro()
+    print(json.dumps(result))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,168 @@
+"""The markdown report of a benchmark run (``out/bench/results.md``)."""
+from __future__ import annotations
+
+TARGET_MINIMAL = 1.25   # our master within 1.25x of the minimal fmpy loop
+TARGET_TOOLS = 5.0      # at least 5x faster than libcosim and ecos
+TARGET_RTF = 10.0       # quarter-car pneumatic at least 10x faster than real time
+
+
+def _s(x, digits=3):
+    return "–" if x is None else f"{x:.{digits}g}"
+
+
+def _ms(x):
+    return "–" if x is None else f"{x * 1e3:.1f}"
+
+
+def _us(x):
+    return "–" if x is None else f"{x * 1e6:.1f}"
+
+
+def table(header, rows):
+    """A markdown table from a header tuple and rows of cells."""
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
+    return "\n".join(lines)
+
+
+def examples_section(rows):
+    body = []
+    for r in rows:
+        if "error" in r:
+            body.append((r["system"], "failed: " + r["error"], *["–"] * 7))
+            continue
+        calls = sum(r["fmi_calls"].get(k, 0) for k in
+                    ("fmi2DoStep", "fmi2GetReal", "fmi2SetReal", "fmi2GetBoolean",
+                     "fmi2SetBoolean", "fmi2GetInteger", "fmi2SetInteger"))
+        body.append((r["system"], r["n"], _s(r["process_wall"]), _s(r["stop"] / r["process_wall"]),
+                     _s(r["stepping"]), _s(r["stop"] / r["stepping"]),
+                     f"{100 * r['master_share']:.0f} %",
+                     _us(r["stepping"] / r["steps"]), f"{calls / r['steps']:.0f}"))
+    return ("## 1. Example systems, 20 s simulated, our master (instrumented)\n\n"
+            "Wall = whole process (start-up, FMU loading, run); stepping = first to last "
+            "communication point. Master share = stepping time outside FMI calls "
+            "(timing slaves; the wrappers' own cost, a few 0.1 µs per call, counts as master).\n\n"
+            + table(("system", "n", "wall s", "RTF (process)", "stepping s", "RTF (stepping)",
+                     "master share", "µs / step", "FMI calls / step"), body))
+
+
+def tools_section(res, minimal_key="minimal fmpy loop", ours="our master (cosim.simulate)"):
+    rows = res["rows"]
+    by = {r["tool"]: r for r in rows if r.get("process_wall")}
+    base = by.get(ours)
+    body = []
+    for r in rows:
+        if not r.get("process_wall"):
+            body.append((r["tool"], "–", "failed: " + str(r.get("error")), "–", "–", "–", "–"))
+            continue
+        ratio = r["process_wall"] / base["process_wall"] if base else None
+        body.append((r["tool"], r["n"], _s(r["process_wall"]), _s(r["process_cpu"]),
+                     _s(r["loop"]), _s(r["stop"] / r["process_wall"]), _s(ratio)))
+    return (f"## 2. Exported quarter-car pneumatic system (`{res['ssp']}`), whole processes\n\n"
+            "Every tool runs the same .ssp (same FMUs, libpython shim inside), "
+            f"{rows[0].get('stop', '?')} s simulated at 1 ms (controller and actuator 0.25 ms "
+            "where the tool honours the rate annotations). Ratio = tool wall / our master's wall "
+            "(> 1: we are faster). Loop = the tool's own stepping time where it reports one.\n\n"
+            + table(("tool", "n", "wall s", "CPU s", "loop s", "RTF (process)",
+                     "wall / ours"), body))
+
+
+def monolithic_section(rows, cosim_wall=None, cosim_stepping=None):
+    body = []
+    for r in rows:
+        if "error" in r:
+            body.append((r["mode"], "failed: " + str(r["error"]), "–", "–", "–"))
+            continue
+        label = {"ode": "one ODE, scipy solve_ivp (LSODA)",
+                 "stepped": "models stepped at the co-sim steps, no FMI"}[r["mode"]]
+        price = cosim_stepping / r["run"] if cosim_stepping else None
+        body.append((label, r["n"], _s(r["process_wall"]), _s(r["run"]), _s(price)))
+    return ("## 3. Monolithic model of the same physics (no FMI), same simulated time\n\n"
+            "Price = our master's stepping time (section 1, quarter_car_pneumatic) / this "
+            "run's time.\n\n"
+            + table(("variant", "n", "wall s", "run s", "price of co-simulation ×"), body))
+
+
+def scaling_section(res):
+    body = []
+    for r in res["rows"]:
+        if "error" in r:
+            body.append((r["N"], "failed: " + r["error"], "–", "–", "–"))
+            continue
+        body.append((r["N"], r["n"], _s(r["stepping"]), _us(r["per_car_step"]),
+                     f"{100 * r['vs_median']:+.0f} %"))
+    verdict = "yes" if res["within_25"] else "no"
+    return (f"## 4. Scaling: N independent `{res['base']}` cars in one system, "
+            f"{res['rows'][0].get('stop', '?')} s simulated\n\n"
+            "Cost per car per base step = stepping time / (N × steps), uninstrumented.\n\n"
+            + table(("N", "n", "stepping s", "µs / car / step", "vs median over N"), body)
+            + f"\n\nWithin ±25 % across N: **{verdict}**.")
+
+
+def targets_section(ex_rows, tools_res):
+    by = {r["tool"]: r for r in tools_res["rows"] if r.get("process_wall")}
+    ours = by.get("our master (cosim.simulate)")
+    lines = ["## Targets", ""]
+
+    def verdict(ok):
+        return "**met**" if ok else "**not met**"
+    mini = by.get("minimal fmpy loop")
+    if ours and mini:
+        q = ours["process_wall"] / mini["process_wall"]
+        ql = (ours["loop"] / mini["loop"]) if ours.get("loop") and mini.get("loop") else None
+        lines.append(f"- Our master within {TARGET_MINIMAL}× of the minimal fmpy loop: "
+                     f"{q:.2f}× whole process, {_s(ql)}× stepping only: "
+                     f"{verdict(q <= TARGET_MINIMAL)}")
+    for name in by:
+        if name.startswith(("libcosim", "ecos")) and ours:
+            q = by[name]["process_wall"] / ours["process_wall"]
+            lines.append(f"- ≥ {TARGET_TOOLS:g}× faster than {name}: {q:.2f}×: "
+                         f"{verdict(q >= TARGET_TOOLS)}")
+    if ours:
+        rtf = ours["stop"] / ours["process_wall"]
+        lines.append(f"- Quarter-car pneumatic ≥ {TARGET_RTF:g}× faster than real time, whole "
+                     f"process: {rtf:.2f}×: {verdict(rtf >= TARGET_RTF)}")
+    return "\n".join(lines)
+
+
+def profile_section(prof):
+    if not prof or "error" in prof:
+        return "## Profile\n\nfailed: " + str((prof or {}).get("error"))
+    layers = table(("layer", "self s", "share"),
+                   [(k, _s(v), f"{100 * v / prof['total']:.0f} %") for k, v in prof["layers"].items()])
+    top = table(("function", "calls", "self s", "cumulative s"),
+                [(f"`{r['function']}`", r["calls"], _s(r["self"]), _s(r["cumulative"]))
+                 for r in prof["top"][:15]])
+    micro = table(("operation", "µs per call (or count)"),
+                  [(k, f"{v:.2g}" if "sub-steps per" in k else _us(v))
+                   for k, v in prof["micro"].items()])
+    return (f"## Profile: quarter_car_pneumatic, {prof.get('stop', '?')} s simulated, cProfile\n\n"
+            f"Self time by layer (total {prof['total']:.2f} s under the profiler, set-up "
+            "included):\n\n" + layers + "\n\nTop functions by self time:\n\n" + top
+            + "\n\nMicro-timings without the profiler (timeit, best of 5):\n\n" + micro)
+
+
+def render(results):
+    """The whole results.md text."""
+    m = results["machine"]
+    head = (f"# Benchmark results\n\nMachine: {m['cpu']}, {m['cores']} cores; Python "
+            f"{m['python']}, numpy {m['numpy']}, fmpy {m['fmpy']}. Load average at start "
+            f"{m['load_start']}, at end {m['load_end']}. Bench wall time {results['elapsed']:.0f} s. "
+            "Medians over n runs.\n")
+    parts = [head]
+    if "examples" in results:
+        parts.append(examples_section(results["examples"]))
+    if "tools" in results:
+        parts.append(tools_section(results["tools"]))
+    if "monolithic" in results:
+        qcp = next((r for r in results.get("examples", [])
+                    if r["system"] == "quarter_car_pneumatic" and "stepping" in r), None)
+        parts.append(monolithic_section(results["monolithic"], None,
+                                        qcp["stepping"] if qcp else None))
+    if "scaling" in results:
+        parts.append(scaling_section(results["scaling"]))
+    if "tools" in results:
+        parts.append(targets_section(results.get("examples", []), results["tools"]))
+    if "profile" in results:
+        parts.append(profile_section(results["profile"]))
+    return "\n\n".join(parts) + "\n"

@@ -1,0 +1,92 @@
+"""One measured run in a fresh interpreter; prints one JSON line (``benchmarks.run`` reads it).
+
+    python -m benchmarks.worker master SYSTEM --stop 20 [--instrument]
+    python -m benchmarks.worker libcosim SYSTEM.ssd --stop 20 --step 0.001
+
+``master`` runs ``cosim.simulate`` and reports the wall time of the call and of its
+stepping phase (first to last communication point, seen by an observer); with
+``--instrument`` the slaves are timing slaves and the time inside FMI calls is reported
+too. ``libcosim`` runs a system in libcosim (libcosimpy) the same way.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+
+class StepClock:
+    """An observer of the master that notes the time of the first and the last sample."""
+
+    def __init__(self):
+        self.first = self.last = None
+        self.samples = 0
+
+    def start(self, columns, units, meta):
+        pass
+
+    def observe(self, t, values):
+        now = time.perf_counter()
+        if self.first is None:
+            self.first = now
+        self.last = now
+        self.samples += 1
+
+    def finish(self, error):
+        pass
+
+
+def run_master(path, stop, step=None, instrument=False, record=None):
+    """Run ``path`` in our master; return the timings as a dict (seconds)."""
+    import cosim
+    from benchmarks.timing import FmiClock, instrument_master
+
+    clock = FmiClock()
+    if instrument:
+        instrument_master(clock)
+    steps = StepClock()
+    t0 = time.perf_counter()
+    res = cosim.simulate(path, stop=stop, step=step, record=record, observers=[steps])
+    wall = time.perf_counter() - t0
+    out = {"simulate": wall, "stepping": steps.last - steps.first, "samples": steps.samples,
+           "columns": len(res.columns) - 1}
+    if instrument:
+        out.update(fmi_total=clock.total, fmi_stepping=clock.stepping(),
+                   fmi_seconds=clock.seconds, fmi_calls=clock.calls,
+                   fmi_window=clock.last_step - clock.first_step)
+    return out
+
+
+def run_libcosim(path, stop, step):
+    """Run an .ssd/.ssp in libcosim with base step ``step`` (s); return timings (s)."""
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+
+    log_output_level(CosimLogLevel.ERROR)
+    t0 = time.perf_counter()
+    ex = CosimExecution.from_ssp_file(str(path), step_size=round(step * 1e9))
+    t1 = time.perf_counter()
+    if not ex.simulate_until(round(stop * 1e9)):
+        raise SystemExit(f"libcosim: {path}: the run failed before {stop} s")
+    t2 = time.perf_counter()
+    return {"setup": t1 - t0, "stepping": t2 - t1, "slaves": ex.num_slaves(),
+            "time": ex.status().current_time / 1e9}
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(prog="python -m benchmarks.worker")
+    ap.add_argument("mode", choices=("master", "libcosim"))
+    ap.add_argument("system")
+    ap.add_argument("--stop", type=float, required=True)
+    ap.add_argument("--step", type=float)
+    ap.add_argument("--instrument", action="store_true")
+    args = ap.parse_args(argv)
+    if args.mode == "master":
+        out = run_master(args.system, args.stop, args.step, args.instrument)
+    else:
+        out = run_libcosim(args.system, args.stop, args.step or 1e-3)
+    print(json.dumps(out))
+
+
+if __name__ == "__main__":
+    main()
