@@ -19,7 +19,7 @@ FMUS = ROOT / "build" / "fmus"
 pytestmark = pytest.mark.skipif(not (FMUS / "QuarterCar.fmu").exists(),
                                 reason="run `cosim build` first (build/fmus)")
 BUMP = {"road.kind": "bump", "road.amplitude": 0.05, "road.t0": 0.1, "road.duration": 0.25}
-ISO = {"road.kind": "iso8608", "road.iso_class": "C", "road.speed": 60 / 3.6, "road.seed": 3}
+ISO = {"road.kind": "iso8608", "road.iso_class": "C", "road.speed": 60 / 3.6, "road.seed": 0}
 STEPS = (1e-3, 5e-4, 2.5e-4)
 RECORD = ["car.a_s", "car.z_s", "car.z_u"]
 
