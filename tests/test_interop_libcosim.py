@@ -129,4 +129,5 @@ def test_exported_system_runs_in_libcosim(tree, exported):
     assert theirs["ok"]
     for c in COLUMNS:   # mid-bump (t0 0.5 s + 0.25 s): the car is well away from rest
         assert abs(ours[c][-1]) > 1e-3
-        assert theirs["values"][c] == pytest.approx(ours[c][-1], rel=0.01)
+        # both are Jacobi over the same FMUs: equal to rounding (measured 2e-15)
+        assert theirs["values"][c] == pytest.approx(ours[c][-1], rel=1e-9)

@@ -11,6 +11,7 @@ Build time only: this module is not copied into the FMUs.
 """
 from __future__ import annotations
 
+import functools
 import json
 import os
 import shutil
@@ -139,8 +140,8 @@ def shim_fmu(fmu_in: Path, fmu_out: Path | None = None, **build_options) -> Path
         if real in names:
             raise ShimError(f"{fmu_in}: already has the shim ({real} exists)")
         entries = [(info, z.read(info)) for info in z.infolist()]
+    shim = _shim_bytes(_options_key(build_options))
     with tempfile.TemporaryDirectory(prefix="pneusim_shim_") as tmp:
-        shim = build_shim(Path(tmp) / f"{ident}.so", **build_options).read_bytes()
         partial = Path(tmp) / "out.fmu"
         with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as z:
             for info, data in entries:
@@ -152,6 +153,28 @@ def shim_fmu(fmu_in: Path, fmu_out: Path | None = None, **build_options) -> Path
         fmu_out.parent.mkdir(parents=True, exist_ok=True)
         shutil.move(str(partial), fmu_out)
     return fmu_out
+
+
+def _options_key(options: dict) -> tuple:
+    """Hashable form of :func:`build_shim`'s keyword options."""
+    def text(v):
+        if isinstance(v, (list, tuple)):
+            return json.dumps([str(p) for p in v])
+        return None if v is None else str(v)
+    options = dict(options)
+    if isinstance(options.get("site_packages"), (str, Path)):
+        options["site_packages"] = [options["site_packages"]]
+    return tuple(sorted((k, text(v)) for k, v in options.items()))
+
+
+@functools.lru_cache(maxsize=8)
+def _shim_bytes(options: tuple) -> bytes:
+    """The compiled shim for these build options: one gcc run for all FMUs of a build."""
+    kw = dict(options)
+    if kw.get("site_packages") is not None:
+        kw["site_packages"] = [Path(p) for p in json.loads(kw["site_packages"])]
+    with tempfile.TemporaryDirectory(prefix="pneusim_shim_") as tmp:
+        return build_shim(Path(tmp) / "shim.so", **kw).read_bytes()
 
 
 def _renamed(info: zipfile.ZipInfo, name: str) -> zipfile.ZipInfo:
