@@ -52,6 +52,17 @@ def osp_namespace_on_root(ssd_text: str) -> str:
                   lambda m: m.group(0) + _OSP_DECL, body, count=1)
 
 
+def osp_base_step(ssd_text: str) -> float | None:
+    """The ``osp:FixedStepAlgorithm baseStepSize`` of an SSD, s (None if absent).
+
+    libcosim and ecos step a component at a multiple of the base step only (its
+    ``osp:StepSizeHint`` rounded to one), so the exported SSD gives the fastest rate as
+    the base step; a tool told a coarser step would run the pneumatic units too slowly.
+    """
+    m = re.search(r'FixedStepAlgorithm[^>]*baseStepSize="([^"]+)"', ssd_text)
+    return float(m.group(1)) if m else None
+
+
 def _has_shim(fmu: Path) -> bool:
     from fmus.shim import REAL_LIBRARY
 

@@ -70,17 +70,23 @@ def examples(stop, repeats, budget):
     return rows
 
 
-def tools(stop, repeats, budget, out_dir, step=1e-3):
-    """Item 2: the exported quarter-car pneumatic .ssp in four masters, whole processes."""
+def tools(stop, repeats, budget, out_dir):
+    """Item 2: the exported quarter-car pneumatic .ssp in four masters, whole processes.
+
+    libcosim runs with the SSD's own OSP base step and hints (``from_ssp_file`` without
+    a step), ecos with ``--stepSize`` = that base step, so both can run the pneumatic
+    units at 0.25 ms and the rest at 1 ms as our master does.
+    """
     ssp = external.export(ROOT / "examples" / "quarter_car_pneumatic.ssd", out_dir / "interop")
     ssd = ssp.with_suffix("") / "SystemStructure.ssd"
+    step = external.osp_base_step(ssd.read_text(encoding="utf-8")) or 1e-3
     runners = {
         "our master (cosim.simulate)": lambda: run_process(
             python_cmd("benchmarks.worker", "master", ssp, "--stop", stop)),
         "minimal fmpy loop": lambda: run_process(
             python_cmd("benchmarks.minimal_loop", ssp, "--stop", stop)),
         "libcosim (libcosimpy 0.0.6)": lambda: run_process(
-            python_cmd("benchmarks.worker", "libcosim", ssd, "--stop", stop, "--step", step)),
+            python_cmd("benchmarks.worker", "libcosim", ssd, "--stop", stop)),
     }
     if external.ecos_executable() is not None:
         # only PATH: the shimmed FMUs need no environment (docs/interop.md)
@@ -100,7 +106,7 @@ def tools(stop, repeats, budget, out_dir, step=1e-3):
                      "loop": median(j[inner_key] for j in inner) if inner else None,
                      "error": failed.get(name)})
     return {"ssp": str(ssp.relative_to(ROOT)) if ssp.is_relative_to(ROOT) else str(ssp),
-            "rows": rows}
+            "rows": rows, "osp_base_step": step}
 
 
 def monolithic(stop, repeats, budget):

@@ -64,7 +64,10 @@ def run_libcosim(path, stop, step):
 
     log_output_level(CosimLogLevel.ERROR)
     t0 = time.perf_counter()
-    ex = CosimExecution.from_ssp_file(str(path), step_size=round(step * 1e9))
+    # the SSD's own base step and step-size hints: libcosim can only slow a component
+    # down from the base step, so the exported SSD sets the base to the fastest rate
+    ex = (CosimExecution.from_ssp_file(str(path)) if step is None else
+          CosimExecution.from_ssp_file(str(path), step_size=round(step * 1e9)))
     t1 = time.perf_counter()
     if not ex.simulate_until(round(stop * 1e9)):
         raise SystemExit(f"libcosim: {path}: the run failed before {stop} s")
@@ -84,7 +87,7 @@ def main(argv=None):
     if args.mode == "master":
         out = run_master(args.system, args.stop, args.step, args.instrument)
     else:
-        out = run_libcosim(args.system, args.stop, args.step or 1e-3)
+        out = run_libcosim(args.system, args.stop, args.step)
     print(json.dumps(out))
 
 

@@ -1,0 +1,211 @@
+"""The benchmark harness measures what it claims to (benchmarks/).
+
+Every run that loads FMUs goes through ``tests.fresh.run_fresh``. The minimal loop must
+reproduce the master's results exactly (it claims to do the master's work and nothing
+else); the N-car system must give each car the single car's motion (the copies are
+independent); the monolithic ODE must agree with the co-simulation of the same physics;
+the FMI call counts of the timing slaves must match the schedule counted by hand.
+"""
+from __future__ import annotations
+
+import json
+import sys
+
+import numpy as np
+import pytest
+from lxml import etree
+
+from benchmarks import external, report, run as bench_run
+from benchmarks.measure import _rounds
+from benchmarks.scaling import replicate
+from benchmarks.timing import FmiClock, run_process
+from tests.fresh import ROOT, run_fresh
+
+FMUS = ROOT / "build" / "fmus"
+EXAMPLES = ROOT / "examples"
+needs_fmus = pytest.mark.skipif(not (FMUS / "PneumaticActuator.fmu").exists(),
+                                reason="run `cosim build` first (build/fmus)")
+
+
+# -- pure helpers -----------------------------------------------------------------------
+
+def _canonical(el):
+    """An element tree as nested tuples in Clark notation, namespace declarations aside."""
+    return (el.tag, sorted(el.attrib.items()), (el.text or "").strip(),
+            [_canonical(c) for c in el if isinstance(c.tag, str)])
+
+
+def test_osp_namespace_moves_to_root_and_the_document_stays_the_same():
+    ssd = (EXAMPLES / "quarter_car_pneumatic.ssd").read_text(encoding="utf-8")
+    assert ssd.count(external._OSP_DECL) > 1
+    moved = external.osp_namespace_on_root(ssd)
+    root = etree.fromstring(moved.encode())
+    # declared once, on the root, and nowhere else
+    assert moved.count(external._OSP_DECL) == 1
+    assert root.nsmap.get("osp") == external.OSP_NS
+    assert _canonical(root) == _canonical(etree.fromstring(ssd.encode()))
+    assert external.osp_namespace_on_root(moved) == moved
+
+
+def test_osp_base_step_is_read_from_the_algorithm_annotation():
+    text = '<osp:Algorithm><osp:FixedStepAlgorithm baseStepSize="0.00025"/></osp:Algorithm>'
+    assert external.osp_base_step(text) == 2.5e-4
+    assert external.osp_base_step("<ssd:DefaultExperiment/>") is None
+
+
+def test_replicate_copies_components_and_keeps_the_copies_apart():
+    from cosim import ssp
+
+    base = ssp.read(EXAMPLES / "quarter_car_pneumatic.ssd")
+    big = replicate(base, 3)
+    assert len(big.components) == 3 * len(base.components)
+    assert len(big.connections) == 3 * len(base.connections)
+    for conn in big.connections:  # no connection crosses from one copy to another
+        assert conn.start[0].rsplit("_", 1)[1] == conn.end[0].rsplit("_", 1)[1]
+    for i in (1, 2, 3):
+        for name, comp in base.components.items():
+            copy = big.components[f"{name}_{i}"]
+            assert (copy.parameters, copy.rate, copy.path) == (comp.parameters, comp.rate, comp.path)
+    with pytest.raises(ValueError):
+        replicate(base, 0)
+
+
+def test_rounds_respect_repeats_budget_and_failures():
+    calls = []
+
+    def ok():
+        calls.append("ok")
+        return len(calls)
+
+    def bad():
+        calls.append("bad")
+        raise RuntimeError("tool missing\nmore")
+    out, failed = _rounds({"a": ok, "b": bad}, repeats=3, budget=float("inf"))
+    assert out["a"] == [1, 3, 4] and out["b"] == []
+    assert failed == {"b": "tool missing"} and calls.count("bad") == 1
+    out, _ = _rounds({"a": ok}, repeats=3, budget=0.0)  # over budget: one round only
+    assert len(out["a"]) == 1
+
+
+def test_fmi_clock_sums_by_name():
+    c = FmiClock()
+    for name, dt in (("fmi2DoStep", 1.0), ("fmi2GetReal", 0.25), ("fmi2DoStep", 0.5),
+                     ("fmi2Instantiate", 2.0)):
+        c.add(name, dt)
+    assert c.calls == {"fmi2DoStep": 2, "fmi2GetReal": 1, "fmi2Instantiate": 1}
+    assert c.total == 3.75 and c.stepping() == 1.75
+
+
+def test_run_process_returns_the_json_line_and_reports_failures():
+    wall, cpu, out = run_process([sys.executable, "-c", "print('x'); print('{\"a\": 1}')"])
+    assert out == {"a": 1} and wall > 0 and cpu >= 0
+    with pytest.raises(RuntimeError, match="boom"):
+        run_process([sys.executable, "-c", "import sys; sys.exit('boom')"])
+
+
+def test_report_verdicts_follow_the_numbers():
+    rows = [{"tool": "our master (cosim.simulate)", "n": 3, "stop": 20.0, "process_wall": 3.0,
+             "process_cpu": 2.9, "loop": 2.0},
+            {"tool": "minimal fmpy loop", "n": 3, "stop": 20.0, "process_wall": 2.0,
+             "process_cpu": 1.9, "loop": 1.5},
+            {"tool": "libcosim (libcosimpy 0.0.6)", "n": 3, "stop": 20.0, "process_wall": 30.0,
+             "process_cpu": 29.0, "loop": 28.0},
+            {"tool": "ecos (ecospy 0.7.2)", "error": "does not start"}]
+    text = report.targets_section([], {"rows": rows})
+    assert "1.50× whole process, 1.33× stepping only: **not met**" in text
+    assert "libcosimpy 0.0.6): 10.00×: **met**" in text
+    assert "whole process: 6.67×: **not met**" in text
+    assert "ecos" not in text  # a tool that did not run gets no verdict
+    assert "failed: does not start" in report.tools_section({"ssp": "x.ssp", "rows": rows})
+
+
+def test_bad_section_is_one_line_error(capsys):
+    assert bench_run.main(["--only", "nope"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "'nope'" in err
+
+
+# -- runs with FMUs -----------------------------------------------------------------------
+
+@needs_fmus
+def test_minimal_loop_reproduces_the_master_exactly():
+    diff, scale, n_loop, n_master, t_end = run_fresh(
+        "tests.bench_tasks:minimal_vs_master", str(EXAMPLES / "quarter_car_pneumatic.ssd"), 0.8)
+    assert n_loop == n_master == 801 and t_end == pytest.approx(0.8)
+    assert scale["car.z_s"] > 0.01 and scale["actuator.p"] > 5e5  # the bump happened
+    assert max(diff.values()) == 0.0
+
+
+@needs_fmus
+def test_n_independent_cars_each_move_like_one(tmp_path):
+    from benchmarks.scaling import write_scaled
+
+    ssd = write_scaled(EXAMPLES / "quarter_car_passive.ssd", 3, tmp_path)
+    cols = [f"car_{i}.z_s" for i in (1, 2, 3)]
+    many = run_fresh("tests.bench_tasks:master_columns", str(ssd), 0.8, cols)
+    one = run_fresh("tests.bench_tasks:master_columns",
+                    str(EXAMPLES / "quarter_car_passive.ssd"), 0.8, ["car.z_s"])
+    assert np.max(np.abs(one["car.z_s"])) > 0.01
+    for c in cols:
+        np.testing.assert_array_equal(many[c], one["car.z_s"])
+
+
+@needs_fmus
+def test_timing_slaves_count_the_fmi_calls_of_the_schedule():
+    # quarter_car_passive: road, tyre, car step every 1 ms; per step the master gets
+    # road (z_r, v_r), car (z_u, v_u, ...), tyre (F_tyre, ...) and sets tyre's and car's
+    # inputs: 3 steps, 2 sets; a get batch per component and type.
+    out = run_fresh("tests.bench_tasks:instrumented", str(EXAMPLES / "quarter_car_passive.ssd"), 0.1)
+    calls = out["fmi_calls"]
+    assert calls["fmi2DoStep"] == 3 * 100
+    assert calls["fmi2SetReal"] >= 2 * 100
+    assert calls["fmi2Instantiate"] == 3
+    assert 0.0 < out["fmi_stepping"] < out["stepping"] <= out["simulate"]
+    assert out["samples"] == 101
+
+
+@needs_fmus
+def test_monolithic_ode_agrees_with_the_co_simulation():
+    from benchmarks.monolithic import simulate_ode, simulate_stepped
+
+    cosim_run = run_fresh("tests.bench_tasks:master_columns",
+                          str(EXAMPLES / "quarter_car_pneumatic.ssd"), 1.5,
+                          ["car.z_s", "actuator.p"])
+    t, x, _ = simulate_ode(1.5)
+    np.testing.assert_allclose(t, cosim_run["time"], atol=1e-12)
+    peak = np.max(np.abs(cosim_run["car.z_s"]))
+    assert peak > 0.03
+    # the sampled law at 0.25 ms against its continuous limit: within 2 % of the peaks
+    assert np.max(np.abs(x[:, 0] - cosim_run["car.z_s"])) < 0.02 * peak
+    p_swing = np.ptp(cosim_run["actuator.p"])
+    assert np.max(np.abs(x[:, 4] - cosim_run["actuator.p"])) < 0.03 * p_swing
+    # the models stepped on the co-simulation's schedule, without FMI: much closer still
+    _, z, p = simulate_stepped(1.5)
+    assert np.max(np.abs(z - cosim_run["car.z_s"])) < 1e-3 * peak
+    assert np.max(np.abs(p - cosim_run["actuator.p"])) < 1e-3 * p_swing
+
+
+def test_monolithic_reservoir_only_loses_air():
+    # no compressor: the reservoir's mass can only fall, by what the chamber draws
+    from benchmarks.monolithic import QuarterCarPneumatic, simulate_ode
+
+    m = QuarterCarPneumatic()
+    _, x, _ = simulate_ode(1.2, model=m)
+    assert np.all(np.diff(x[:, 5]) <= 1e-12)
+    assert x[0, 5] - x[-1, 5] > 1e-4  # the bump drew air
+
+
+@needs_fmus
+@pytest.mark.interop
+def test_libcosim_runs_the_shared_export(tmp_path):
+    import shutil
+
+    if shutil.which("gcc") is None:
+        pytest.skip("the libpython shim needs gcc")
+    pytest.importorskip("libcosimpy")
+    ssp = external.export(EXAMPLES / "quarter_car_pneumatic.ssd", tmp_path)
+    ssd = ssp.with_suffix("") / "SystemStructure.ssd"
+    assert external.osp_base_step(ssd.read_text()) == 2.5e-4
+    _, _, out = run_process([sys.executable, "-m", "benchmarks.worker", "libcosim", str(ssd),
+                             "--stop", "0.05"])
+    assert out["slaves"] == 7 and out["time"] == pytest.approx(0.05)
