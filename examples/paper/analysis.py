@@ -74,6 +74,19 @@ def _sides(res):
     return [""] if "controller.p_des" in res else ["_r", "_l"]
 
 
+#: Largest lag searched, s: pneumatic lags are milliseconds; a longer window lets the
+#: cross-correlation of step-like records wander.
+MAX_LAG = 0.05
+
+
+def _lag(p_des, p, dt):
+    """Cross-correlation lag (s), NaN if the demand is constant or the peak is at the edge."""
+    if np.ptp(p_des) == 0:
+        return float("nan")
+    lag = metrics.lag(p_des, p, dt, max_lag=MAX_LAG)
+    return lag if abs(lag) < MAX_LAG - dt else float("nan")
+
+
 def pressure_metrics(res, v_max=10.0):
     """Tracking of the chamber pressure, per chamber and for the whole run.
 
@@ -81,7 +94,7 @@ def pressure_metrics(res, v_max=10.0):
     -------
     dict
         ``err_rms`` RMS of Pbdes − Pb (kPa, worst chamber), ``lag`` cross-correlation
-        lag of Pb behind Pbdes (ms, worst chamber), ``t_sat`` time with the regulator
+        lag of Pb behind Pbdes (ms, worst chamber; NaN where it is not defined), ``t_sat`` time with the regulator
         command at 0 or `v_max` V (s, summed over chambers), ``air`` air used from the
         reservoir (g) and ``air_litres`` the same as free air at (P_ATM, T0), L.
     """
@@ -90,10 +103,11 @@ def pressure_metrics(res, v_max=10.0):
     for s in _sides(res):
         pd, p = res[f"controller{s}.p_des"], res[f"actuator{s}.p"]
         err.append(metrics.tracking_error(pd, p))
-        lags.append(metrics.lag(pd, p, dt, max_lag=0.2) if np.ptp(pd) > 0 else 0.0)
+        lags.append(_lag(pd, p, dt))
         t_sat += metrics.time_saturated(res[f"controller{s}.v_reg"], 0.0, v_max, dt, tol=1e-6)
     m = float(res["reservoir.m_used"][-1] - res["reservoir.m_used"][0])
-    return {"err_rms": max(err) / 1e3, "lag": max(lags) * 1e3, "t_sat": t_sat,
+    lag = max((x for x in lags if not np.isnan(x)), default=float("nan"))
+    return {"err_rms": max(err) / 1e3, "lag": lag * 1e3, "t_sat": t_sat,
             "air": m * 1e3, "air_litres": m / RHO_FREE_AIR * 1e3}
 
 

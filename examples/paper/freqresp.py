@@ -135,19 +135,6 @@ def frf_bins(u, y, fs, period, bins):
     return Y[b] / U[b]
 
 
-def periodicity_error(x, fs, period):
-    """Relative change of `x` over its last two periods: how far from steady state, -.
-
-    A transient left in the analysed period shows here; 0 for a periodic record.
-    """
-    n = int(round(period * fs))
-    x = np.asarray(x, dtype=float)
-    if x.size < 2 * n:
-        raise ValueError(f"freqresp: need two periods ({2 * n} samples), got {x.size}")
-    last, prev = x[-n:], x[-2 * n:-n]
-    return float(np.sqrt(np.mean((last - prev) ** 2) / np.mean(last ** 2)))
-
-
 def model_frf(f, controlled, p=None):
     """State-space responses of the quarter car to road displacement, eqs (1)-(3), (9).
 
@@ -174,7 +161,8 @@ def model_frf(f, controlled, p=None):
     A, B, L = qc.paper_state_space(p)
     C1, D1 = qc.sprung_acceleration_output(p)
     if controlled:
-        K = lqr(A, B, *qc.lqr_weights(p)).K
+        Q, N, R = qc.lqr_weights(p)
+        K = lqr(A, B, Q, R, N).K
         A, C1 = A - B @ K, C1 - D1 @ K
     C = np.vstack([C1, [[0.0, 0.0, 1.0, 0.0]]])
     s = 2j * np.pi * np.asarray(f, dtype=float)

@@ -1,8 +1,8 @@
 """The report's scenarios: which system, which input, how long, what to record.
 
 Every number and figure of the report comes from one of these runs. Inputs are chosen
-to stay inside the actuators' range where the paper's figures do (quarter-car road
-events of 10 mm, half-car lateral pulses of 0.3 m/s²), so that the pressure figures show
+to stay near the actuators' range, as the paper's figures do (quarter-car road
+events of 10 mm, half-car lateral pulses of 0.3–0.4 m/s²), so that the pressure figures show
 tracking rather than saturation; the lane change is the paper's (scaled by 1/10), and
 there the half car's actuators saturate (PHYSICS.md §3), which the report counts.
 """
@@ -72,27 +72,27 @@ class Event:
 EVENTS = (
     Event("qc_impulse", 8, "impulse road input, quarter car", "quarter",
           {"road.kind": "impulse", "road.amplitude": 0.01, "road.width": 0.02,
-           "road.t0": 0.2}, 1.5),
+           "road.t0": 0.2}, 1.0),
     Event("hc_impulse", 9, "lateral-acceleration impulse, half car", "half",
-          {"manoeuvre.kind": "pulse", "manoeuvre.amplitude": 1.0,
-           "manoeuvre.t0": 0.2, "manoeuvre.duration": 0.1}, 4.0),
+          {"manoeuvre.kind": "pulse", "manoeuvre.amplitude": 0.4,
+           "manoeuvre.t0": 0.2, "manoeuvre.duration": 0.1}, 1.5),
     Event("qc_step", 10, "step road input, quarter car", "quarter",
           {"road.kind": "step", "road.amplitude": 0.01, "road.ramp": 0.01,
-           "road.t0": 0.2}, 1.5),
+           "road.t0": 0.2}, 1.0),
     Event("qc_rect", 11, "rectangular road input, quarter car", "quarter",
           {"road.kind": "pulse", "road.amplitude": 0.01, "road.ramp": 0.01,
-           "road.t0": 0.2, "road.duration": 0.5}, 1.5),
+           "road.t0": 0.2, "road.duration": 0.4}, 1.2),
     Event("hc_rect", 12, "rectangular lateral-acceleration input, half car", "half",
           {"manoeuvre.kind": "pulse", "manoeuvre.amplitude": 0.3,
-           "manoeuvre.t0": 0.2, "manoeuvre.duration": 1.5}, 4.0),
+           "manoeuvre.t0": 0.2, "manoeuvre.duration": 1.0}, 2.5),
     Event("hc_dlc", 13, "double lane change, half car", "half",
-          {"manoeuvre.kind": "dlc"}, 11.0),
+          {"manoeuvre.kind": "dlc"}, 9.0),
 )
 
 #: ISO 8608 roads of the ride table and their simulated time, s (the first `ISO_SKIP`
 #: seconds, the road's fade-in, are left out of the statistics).
 ISO_CLASSES = ("B", "C")
-ISO_STOP, ISO_SKIP = 12.0, 1.0
+ISO_STOP, ISO_SKIP = 10.0, 1.0
 
 
 def system_path(name):
