@@ -94,7 +94,10 @@ def _e(parent, tag: str, **attrs):
 
 
 def _root(system: System, sources: dict[str, str]):
+    # Annotation namespaces are declared on the root too: libcosim's parser reads an
+    # xmlns attribute on osp:Algorithm as a child element ("Unknown algorithm").
     nsmap = {k: NS[k] for k in ("ssd", "ssc", "ssv")}
+    nsmap.update(osp=OSP_NS, pc=PC_NS)
     root = etree.Element(f"{{{NS['ssd']}}}SystemStructureDescription", nsmap=nsmap)
     root.set("version", "1.0")
     root.set("name", system.name)
@@ -141,10 +144,10 @@ def _default_experiment(root, system: System, base: float | None) -> None:
     if system.step:
         anns = _e(de, "ssd:Annotations")
         ours = _e(anns, "ssc:Annotation", type=PC_TYPE)
-        etree.SubElement(ours, f"{{{PC_NS}}}Experiment", nsmap={"pc": PC_NS}).set(
+        etree.SubElement(ours, f"{{{PC_NS}}}Experiment").set(
             "stepSize", repr(float(system.step)))
         osp = _e(anns, "ssc:Annotation", type=OSP_TYPE)
-        alg = etree.SubElement(osp, f"{{{OSP_NS}}}Algorithm", nsmap={"osp": OSP_NS})
+        alg = etree.SubElement(osp, f"{{{OSP_NS}}}Algorithm")
         _e(alg, "osp:FixedStepAlgorithm", baseStepSize=repr(base))
 
 
@@ -163,12 +166,12 @@ def _component(parent, comp: Component, source: str, system: System, base) -> No
     if comp.rate != 1:
         anns = _e(el, "ssd:Annotations")
         ours = _e(anns, "ssc:Annotation", type=PC_TYPE)
-        etree.SubElement(ours, f"{{{PC_NS}}}Component", nsmap={"pc": PC_NS}).set("rate", str(comp.rate))
+        etree.SubElement(ours, f"{{{PC_NS}}}Component").set("rate", str(comp.rate))
     if base is not None and any(c.rate != 1 for c in system.components.values()):
         anns = el.find("ssd:Annotations", NS)
         anns = _e(el, "ssd:Annotations") if anns is None else anns
         osp = _e(anns, "ssc:Annotation", type=OSP_TYPE)
-        etree.SubElement(osp, f"{{{OSP_NS}}}StepSizeHint", nsmap={"osp": OSP_NS}).set(
+        etree.SubElement(osp, f"{{{OSP_NS}}}StepSizeHint").set(
             "value", repr(system.step * float(comp.rate)))
 
 

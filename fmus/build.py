@@ -198,8 +198,13 @@ def build_unit(name, out_dir, files, h, binaries=None):
     return pack_fmu(Path(out_dir) / f"{name}.fmu", name, entries, binaries)
 
 
-def build_all(out_dir="build/fmus", units=None, binaries=None):
+def build_all(out_dir="build/fmus", units=None, binaries=None, shim=True):
     """Build the FMUs of ``units`` (default: all of :data:`UNITS`) into ``out_dir``.
+
+    With ``shim`` (the default, on Linux) each FMU's ``binaries/linux64/<id>.so`` is the
+    libpython shim of ``fmus.shim``, so that a host that has never heard of Python can
+    instantiate it on this machine; PythonFMU's own library travels beside it. Without a
+    C compiler the build warns and ships PythonFMU's library alone.
 
     Returns
     -------
@@ -216,17 +221,34 @@ def build_all(out_dir="build/fmus", units=None, binaries=None):
     unknown = [n for n in names if n not in UNITS]
     if unknown:
         raise BuildError(f"unknown unit(s) {unknown}; known: {', '.join(UNITS)}")
-    return [build_unit(n, out_dir, files, h, binaries) for n in names]
+    paths = [build_unit(n, out_dir, files, h, binaries) for n in names]
+    if shim and sys.platform.startswith("linux"):
+        _add_shim(paths)
+    return paths
+
+
+def _add_shim(paths):
+    """Swap the libpython shim into each FMU (one gcc run for the whole build)."""
+    from .shim import ShimError, shim_fmu
+
+    try:
+        for path in paths:
+            shim_fmu(path)
+    except (ShimError, OSError) as exc:
+        print(f"fmus.build: warning: FMUs built without the libpython shim ({exc}); "
+              "C/C++ hosts will need LD_PRELOAD=<libpython>", file=sys.stderr)
 
 
 def main(argv=None):
     """Command line: ``python -m fmus.build [--out DIR] [UNIT ...]``."""
     ap = argparse.ArgumentParser(prog="python -m fmus.build", description=__doc__.split("\n")[0])
     ap.add_argument("--out", default="build/fmus", help="output directory (build/fmus)")
+    ap.add_argument("--no-shim", action="store_true",
+                    help="ship PythonFMU's binary alone (C/C++ hosts then need LD_PRELOAD)")
     ap.add_argument("units", nargs="*", help="units to build (default: all)")
     args = ap.parse_args(argv)
     try:
-        paths = build_all(args.out, args.units or None)
+        paths = build_all(args.out, args.units or None, shim=not args.no_shim)
     except BuildError as e:
         print(f"fmus.build: {e}", file=sys.stderr)
         return 2

@@ -305,24 +305,3 @@ def export_ssp(ssd: str, out: str) -> str:
     """``cosim export`` in this process (run it fresh: it loads the FMUs' descriptions)."""
     from cosim.inspect import export_ssp as export
     return str(export(ssd, out))
-
-
-def hoist_namespaces(ssp: Path, out: Path) -> Path:
-    """Copy an .ssp with every namespace declared on the root element of its SSD.
-
-    libcosim's SSP parser (boost property_tree) takes an ``xmlns:osp`` declared on the
-    ``osp:Algorithm`` element for a child and fails with "Unknown algorithm: <xmlattr>".
-    The XML means the same either way.
-    """
-    from lxml import etree
-    with zipfile.ZipFile(ssp) as zin, zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as zout:
-        for info in zin.infolist():
-            data = zin.read(info)
-            if info.filename == "SystemStructure.ssd":
-                root = etree.fromstring(data)
-                nsmap = {k: v for el in root.iter() if isinstance(el.tag, str)
-                         for k, v in el.nsmap.items() if k}
-                etree.cleanup_namespaces(root, top_nsmap=nsmap)
-                data = etree.tostring(root, xml_declaration=True, encoding="UTF-8")
-            zout.writestr(info, data)
-    return out

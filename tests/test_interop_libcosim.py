@@ -113,16 +113,14 @@ def exported(tree):
 COLUMNS = ["car.z_s", "car.z_u", "car.defl"]
 
 
-@pytest.mark.xfail(strict=True, reason="cosim export declares xmlns:osp on osp:Algorithm; "
-                   "libcosim's parser reads it as a child ('Unknown algorithm: <xmlattr>'). "
-                   "Fix: declare the annotation namespaces on the SSD root (cosim/sspwrite.py)")
 def test_exported_system_loads_in_libcosim_as_written(exported):
+    """libcosim reads our annotations: their namespaces are declared on the SSD root."""
     run_fresh("tests.interop_tasks:libcosim_run_ssp", str(exported), 1e-3, 0.01, COLUMNS)
 
 
 def test_exported_system_runs_in_libcosim(tree, exported):
     """libcosim runs the exported .ssp (Jacobi-like fixed step) like our master (Jacobi)."""
-    ssp = tasks.hoist_namespaces(exported, exported.with_name("hoisted.ssp"))
+    ssp = exported
     ours = run_fresh("tests.interop_tasks:simulate", str(tree / "examples" /
                      "quarter_car_lqr.ssd"), COLUMNS, "jacobi", 0.8)
     theirs = run_fresh("tests.interop_tasks:libcosim_run_ssp", str(ssp), 1e-3, 0.8, COLUMNS)
