@@ -61,6 +61,13 @@ def ride_metrics(res, skip):
     return out
 
 
+def iso_gd0(iso_class):
+    """ISO 8608 class centre Gd(n0), m³ (for the report's scaling check)."""
+    from models.road import ISO_CLASSES
+
+    return ISO_CLASSES[iso_class]
+
+
 def roll_metrics(res):
     """Peak and RMS of body (α2) and axle (α1) roll, degrees (index 8)."""
     ps, rs = metrics.roll_stats(res["car.alpha_s"])
@@ -126,6 +133,15 @@ def demand_beyond_range(res, car):
     for n in names:
         beyond |= (res[n] < lo) | (res[n] > hi)
     return float(np.count_nonzero(beyond) * dt)
+
+
+def force_difference_capacity(res):
+    """Largest right–left force difference two chambers can give, N.
+
+    One chamber at the supply pressure and the other vented to atmosphere:
+    ``(P_supply − Patm) Ab``, with the supply pressure at the start of the run.
+    """
+    return (float(res["reservoir.p_supply"][0]) - _PP.p_atm) * _PP.Ab
 
 
 def measured_frf(res, ms):

@@ -113,8 +113,13 @@ def plan(out_dir, events=EVENTS, frequency=True, iso=True):
         runs.append(replay_run(ev, tables))
     if iso:
         runs += iso_runs()
-    # Longest first, so that two workers finish together.
-    return sorted(runs, key=lambda r: -r.stop)
+    # Longest chain first (a run and the replay waiting for it), so that the two
+    # workers finish together.
+    chain = {r.name: r.stop for r in runs}
+    for r in runs:
+        if r.after is not None:
+            chain[r.after] += r.stop
+    return sorted(runs, key=lambda r: -chain[r.name])
 
 
 def main(out_dir="out/paper", workers=2):

@@ -21,6 +21,11 @@ def _pct(x):
     return f"{100 * x:+.1f} %"
 
 
+def _ms(x):
+    """A lag in ms, or a dash where it is undefined (constant demand, no clear peak)."""
+    return "–" if np.isnan(x) else f"{x:.1f}"
+
+
 def _table(header, rows):
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
@@ -65,8 +70,10 @@ and (9) from `models/`. The tyre stayed in contact throughout: {"yes" if contact
 {_table(["system", "where", "f, Hz", "output", "measured / model − 1"], rows)}
 
 Largest difference at the resonances: {_pct(worst)}, so model and co-simulation agree
-{"within" if worst <= 0.05 else "NOT within"} 5 % at the body mode and at wheel hop
-(the rest is the zero-order hold of the coupling at {STEP * 1e3:g} ms).
+{"within" if worst <= 0.05 else "NOT within"} 5 % at the body mode and at wheel hop.
+The difference is what the {STEP * 1e3:g} ms coupling adds: the tyre force is held over
+each step, a delay of about half a step in a stiff spring, so it grows toward wheel hop
+and shrinks in proportion to the step.
 
 At the body mode ({ms.freqs[ib]:.1f} Hz) the LQR changes the sprung-mass acceleration by
 {_pct(gain)}; at wheel hop ({ms.freqs[ih]:.1f} Hz) it changes the tyre deflection by
@@ -93,6 +100,7 @@ def section_roll(out, results):
     fr = np.max(np.abs(runs["lqr"]["lqr.F_r_des"] - runs["lqr"]["lqr.F_l_des"]))
     ratio = roll["passive"]["body_peak"] / max(roll["lqr"]["body_peak"], 1e-12)
     ratio_p = roll["passive"]["body_peak"] / max(roll["pneumatic"]["body_peak"], 1e-12)
+    cap = analysis.force_difference_capacity(runs["pneumatic"])
     return f"""## Figs 5–6: roll in the double lane change
 
 ![Fig 5](fig05_body_roll.png)
@@ -107,7 +115,7 @@ ISO 3888-1 lane change at 50 km/h, lateral acceleration scaled by 1/10 as in the
 The ideal actuator cuts the peak body roll {ratio:.0f}-fold: the paper's "active force
 actuator can considerably reduce the sprung mass roll" holds. It asks up to
 {fr / 1e3:.1f} kN of right–left force difference. The pneumatic actuators cannot give it
-(PHYSICS.md §3: at most (P_supply − Patm) A_b ≈ 11.6 kN of difference): the demand lies
+(PHYSICS.md §3: at most (P_supply − Patm) A_b = {cap / 1e3:.1f} kN of difference): the demand lies
 outside a chamber's range for {beyond:.2f} s of the {stop:g} s, the regulators sit at a
 voltage limit for {pm['t_sat']:.2f} s (summed over both sides), and the pneumatic car
 still rolls {ratio_p:.1f} times less than the passive one. This is where our result differs
@@ -116,7 +124,7 @@ from the paper, whose Fig 13 shows the pressure tracked through the lane change.
 
 
 def _pressure_row(name, m, beyond=None):
-    return [name, f"{m['err_rms']:.1f}", f"{m['lag']:.1f}", f"{m['t_sat']:.3f}",
+    return [name, f"{m['err_rms']:.1f}", _ms(m["lag"]), f"{m['t_sat']:.3f}",
             f"{m['air']:.2f} ({m['air_litres']:.1f} L)",
             "" if beyond is None else f"{beyond:.3f}"]
 
@@ -138,11 +146,16 @@ def section_pressure(out, results):
 
 ![Fig {ev.figure}]({png})
 
-Replayed demand: RMS error {mr['err_rms']:.1f} kPa, lag {mr['lag']:.1f} ms; closed loop:
-{mc['err_rms']:.1f} kPa, {mc['lag']:.1f} ms. The regulators {sat} (replay {mr['t_sat']:.3f} s,
+Replayed demand: RMS error {mr['err_rms']:.1f} kPa, lag {_ms(mr['lag'])} ms; closed loop:
+{mc['err_rms']:.1f} kPa, {_ms(mc['lag'])} ms. The regulators {sat} (replay {mr['t_sat']:.3f} s,
 closed loop {mc['t_sat']:.3f} s at 0 or 10 V).
 """)
-    lags = [float(r[2]) for r in rows]
+    lags = [float(r[2]) for r in rows if r[2] != "–"] or [float("nan")]
+    by_fig = sorted(((max(float(r[2]) for r in rows[i:i + 2] if r[2] != "–"), ev.figure)
+                     for i, ev in zip(range(0, len(rows), 2),
+                                      sorted(EVENTS, key=lambda e: e.figure))),
+                    reverse=True)
+    slowest = " and ".join(f"{f} ({lag:.1f} ms)" for lag, f in by_fig[:2])
     head = f"""## Figs 8–13: desired and actual chamber pressure
 
 Top of each figure: the paper's method, the force demand of the ideal-actuator run
@@ -155,36 +168,72 @@ law e(k+1) = (1 − C h) e(k) with C = 400 1/s needs h ≤ 1.25 ms (PHYSICS.md �
          "demand beyond range, s"], rows)}
 
 The pressure is tracked with a lag of {min(lags):.1f}–{max(lags):.1f} ms, the lag of
-pneumatic actuation the paper notes (most visible where the demand changes fast, the
-impulses of Figs 8–9).
+pneumatic actuation the paper notes. The paper finds it most pronounced for its
+impulses (Figs 8–9); here it is largest in Figs {slowest}.
 """
     return head + "\n" + "\n".join(parts)
 
 
+def _ride_summary(cls, m):
+    """One sentence per road class comparing the three systems (m: variant -> metrics)."""
+    p, l, n = m["passive"], m["lqr"], m["pneumatic"]
+    kept = (p["aw"] - n["aw"]) / (p["aw"] - l["aw"]) if p["aw"] != l["aw"] else float("nan")
+    return (f"Class {cls}: the LQR changes a_w by {_pct(l['aw'] / p['aw'] - 1)}, the "
+            f"unweighted RMS by {_pct(l['a_rms'] / p['a_rms'] - 1)}, the travel by "
+            f"{_pct(l['travel_rms'] / p['travel_rms'] - 1)} and the tyre load by "
+            f"{_pct(l['dtl'] / p['dtl'] - 1)} against passive; the pneumatic actuator keeps "
+            f"{100 * kept:.0f} % of the ideal actuator's a_w reduction.")
+
+
+def _ride_checks(results):
+    """Sanity check and the tyre-load reading, decided from the numbers."""
+    a, b = ISO_CLASSES[0], ISO_CLASSES[-1]
+    m = {c: {v: analysis.ride_metrics(results[f"iso_{c}_{v}"], ISO_SKIP) for v in
+             ("passive", "lqr")} for c in (a, b)}
+    scale = m[b]["passive"]["aw"] / m[a]["passive"]["aw"]
+    expected = np.sqrt(analysis.iso_gd0(b) / analysis.iso_gd0(a))
+    lower = m[b]["lqr"]["dtl"] < m[b]["passive"]["dtl"]
+    reading = ("lower with the LQR: over a broadband road the extra tyre deflection near "
+               "wheel hop (Fig 4) is outweighed by the reduction below it" if lower else
+               "higher with the LQR, as the extra tyre deflection near wheel hop (Fig 4) "
+               "suggests")
+    return (f"Check: passive a_w on class {b} / class {a} = {scale:.3f}; a linear car on "
+            f"the same random phases gives √(Gd_{b}/Gd_{a}) = {expected:.3f}. "
+            f"The tyre load is {reading}.")
+
+
 def section_ride(results):
     """The ride table on ISO 8608 class B and C roads."""
-    rows = []
+    rows, summary = [], []
     for cls in ISO_CLASSES:
+        ms = {}
         for v in _VARIANTS:
             r = results[f"iso_{cls}_{v}"]
-            m = analysis.ride_metrics(r, ISO_SKIP)
+            m = ms[v] = analysis.ride_metrics(r, ISO_SKIP)
             extra = ("", "", "")
             if v == "pneumatic":
                 pm = analysis.pressure_metrics(r)
-                extra = (f"{pm['err_rms']:.1f} / {pm['lag']:.1f}", f"{pm['t_sat']:.2f}",
+                extra = (f"{pm['err_rms']:.1f} / {_ms(pm['lag'])}", f"{pm['t_sat']:.2f}",
                          f"{pm['air']:.1f}")
             rows.append([cls, _NAMES[v], f"{m['aw']:.3f}", f"{m['a_rms']:.3f}",
                          f"{m['travel_rms'] * 1e3:.2f}", f"{m['dtl']:.3f}",
                          f"{m['lift_off']:.2f}", *extra])
+        summary.append(_ride_summary(cls, ms))
     stop = results[f"iso_{ISO_CLASSES[0]}_passive"]["time"][-1]
     return f"""## Ride on ISO 8608 roads at {ISO_SPEED * 3.6:.0f} km/h
 
 Quarter car, {stop - ISO_SKIP:g} s of road per run (the first {ISO_SKIP:g} s, the road's
 fade-in, left out), step {STEP * 1e3:g} ms. a_w: ISO 2631-1 Wk-weighted RMS of z̈s; a_rms:
-unweighted; travel: RMS of z_s − z_u; DTL: RMS(F_tyre)/F_static.
+unweighted; travel: RMS of z_s − z_u; DTL: dynamic tyre load coefficient
+RMS(F_tyre)/F_static; pressure error and lag, time at a voltage limit and air drawn
+from the reservoir for the pneumatic actuator.
 
 {_table(["class", "system", "a_w, m/s²", "a_rms, m/s²", "travel RMS, mm", "DTL", "lift-off, s",
          "p error kPa / lag ms", "t at 0/10 V, s", "air, g"], rows)}
+
+{(chr(10) * 2).join(summary)}
+
+{_ride_checks(results)}
 """
 
 
