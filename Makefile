@@ -7,7 +7,7 @@ STAMP  := $(VENV)/.installed
 FMUS   := build/fmus
 SOURCES := $(shell find models fmus -name '*.py' -o -name '*.c' -o -name '*.h' 2>/dev/null)
 
-.PHONY: all venv fmus demo test bench clean
+.PHONY: all venv fmus thirdparty demo test bench clean
 
 all: test
 
@@ -25,6 +25,10 @@ $(FMUS)/.built: $(STAMP) $(SOURCES)
 	touch $@
 
 fmus: $(FMUS)/.built
+
+# The hand-written C FMUs that stand for another tool's units (needs gcc).
+thirdparty: $(STAMP)
+	$(PY) -m examples.thirdparty.build --out build/thirdparty
 
 demo: fmus
 	$(VENV)/bin/cosim paper --out out/paper

@@ -14,6 +14,8 @@ from pathlib import Path
 
 import fmpy
 
+from examples.thirdparty import build as thirdparty
+
 NATIVE = Path(__file__).resolve().parent / "native"
 FMI_HEADERS = Path(fmpy.__file__).parent / "c-code"
 
@@ -57,7 +59,7 @@ class Probe(Fmi2Slave):
 
 def gcc() -> str | None:
     """Path of gcc, or None."""
-    return shutil.which(os.environ.get("CC", "gcc"))
+    return thirdparty.gcc()
 
 
 def build_probe_fmu(out_dir: Path) -> Path:
@@ -71,16 +73,9 @@ def build_probe_fmu(out_dir: Path) -> Path:
     return out_dir / "Probe.fmu"
 
 
-def compile_c(sources: list[Path], out: Path, *, shared: bool, extra=()) -> Path:
-    """Compile C sources with gcc and fmpy's FMI headers; raise with gcc's message."""
-    cmd = [gcc(), "-O2", "-Wall", "-Werror", f"-I{FMI_HEADERS}", f"-I{NATIVE}",
-           *map(str, sources), "-o", str(out), *extra, "-lm", "-ldl"]
-    if shared:
-        cmd[1:1] = ["-shared", "-fPIC"]
-    proc = subprocess.run(cmd, capture_output=True, text=True)
-    if proc.returncode != 0:
-        raise RuntimeError(f"gcc failed for {out.name}:\n{proc.stderr}")
-    return out
+def compile_c(sources: list[Path], out: Path, *, shared: bool) -> Path:
+    """Compile C sources (e.g. ``tests/native/host.c``) with fmpy's FMI headers."""
+    return thirdparty.compile_c(sources, out, shared=shared, include=(NATIVE,))
 
 
 def extract(fmu: Path, dest: Path) -> Path:
@@ -116,27 +111,13 @@ def fmpy_probe_in_process(fmu: str, h: float, t_end: float, u: float) -> dict:
             "libpythons": sorted(libs)}
 
 
-NATIVE_FMUS = {"tyre": "ThirdPartyTyre", "quarter_car": "ThirdPartyQuarterCar"}
-"""Native test FMUs: directory under tests/native/ → modelIdentifier."""
+NATIVE_FMUS = thirdparty.FMUS
+"""Third-party example FMUs: directory under examples/thirdparty/ → modelIdentifier."""
 
 
 def build_native_fmu(name: str, out_dir: Path) -> Path:
-    """Compile ``tests/native/<name>/<name>.c`` and zip it with its modelDescription.
-
-    Returns the path of ``<modelIdentifier>.fmu`` in ``out_dir``. The C sources go into
-    the FMU's ``sources/`` too, as an FMU from another tool would ship them.
-    """
-    ident = NATIVE_FMUS[name]
-    src_dir = NATIVE / name
-    out_dir.mkdir(parents=True, exist_ok=True)
-    so = compile_c([src_dir / f"{name}.c"], out_dir / f"{ident}.so", shared=True)
-    fmu = out_dir / f"{ident}.fmu"
-    with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as z:
-        z.write(src_dir / "modelDescription.xml", "modelDescription.xml")
-        z.write(so, f"binaries/linux64/{ident}.so")
-        for source in (src_dir / f"{name}.c", NATIVE / "fmi2_cs.h"):
-            z.write(source, f"sources/{source.name}")
-    return fmu
+    """Build ``examples/thirdparty/<name>`` into ``out_dir/<modelIdentifier>.fmu``."""
+    return thirdparty.build_fmu(name, out_dir)
 
 
 # -- Part B: whole systems in our master, libcosim and ecos ----------------------------
@@ -155,8 +136,8 @@ def build_tree(tmp: Path, units=None) -> Path:
     """A copy of the repository's system layout with freshly built FMUs, under ``tmp``.
 
     ``tmp/build/fmus`` holds our FMUs (built in a fresh interpreter, shimmed unless the
-    packer did it), ``tmp/build/native`` the native test FMUs; ``tmp/examples`` and
-    ``tmp/tests/native`` the system files, so their relative sources resolve as in the
+    packer did it), ``tmp/build/thirdparty`` the third-party example FMUs, ``tmp/examples``
+    the system files, so their relative sources resolve as in the
     repository.
     """
     from fmus.shim import shim_fmu
@@ -166,12 +147,11 @@ def build_tree(tmp: Path, units=None) -> Path:
     for fmu in fmus:
         if not has_shim(fmu):
             shim_fmu(fmu)
-    for name in NATIVE_FMUS:
-        build_native_fmu(name, tmp / "build" / "native")
-    for src, dst in ((ROOT / "examples", tmp / "examples"), (NATIVE, tmp / "tests" / "native")):
-        dst.mkdir(parents=True, exist_ok=True)
-        for ssd in src.glob("*.ssd"):
-            shutil.copy(ssd, dst / ssd.name)
+    thirdparty.build_all(tmp / "build" / "thirdparty")
+    dst = tmp / "examples"
+    dst.mkdir(parents=True, exist_ok=True)
+    for ssd in (ROOT / "examples").glob("*.ssd"):
+        shutil.copy(ssd, dst / ssd.name)
     return tmp
 
 

@@ -1,9 +1,9 @@
 """Third-party FMUs swapped into examples/quarter_car_lqr.ssd through SSP connections.
 
-The native tyre (tests/native/tyre) speaks mm, mm/s and total force in kN; the system
-``tests/native/quarter_car_lqr_native_tyre.ssd`` adapts it with SSP unit conversion and a
+The third-party tyre (examples/thirdparty/tyre) speaks mm, mm/s and total force in kN; the system
+``examples/quarter_car_lqr_thirdparty_tyre.ssd`` adapts it with SSP unit conversion and a
 LinearTransformation offset of −F_static. The native vehicle (RK4 sub-steps) replaces our
-exact-ZOH QuarterCar in ``..._native_vehicle.ssd``. Reference: the same system with our
+exact-ZOH QuarterCar in ``..._thirdparty_vehicle.ssd``. Reference: the same system with our
 units; the same physics must give the same run (required: within 0.5 % RMS).
 """
 from __future__ import annotations
@@ -47,7 +47,7 @@ def test_reference_run_is_not_trivial(reference):
 
 @pytest.mark.parametrize("which", ["tyre", "vehicle"])
 def test_native_unit_reproduces_our_run(tree, reference, which):
-    ssd = tree / "tests" / "native" / f"quarter_car_lqr_native_{which}.ssd"
+    ssd = tree / "examples" / f"quarter_car_lqr_thirdparty_{which}.ssd"
     got = run_fresh("tests.interop_tasks:simulate", str(ssd), COLUMNS)
     np.testing.assert_array_equal(got["time"], reference["time"])
     errors = relative_rms(got, reference)
@@ -60,7 +60,7 @@ def test_native_unit_reproduces_our_run(tree, reference, which):
 def test_static_load_offset_is_needed(tree, reference):
     """Control: without the LinearTransformation the 25.8 kN static load acts on the car."""
     from cosim import ssp
-    system = ssp.read(tree / "tests" / "native" / "quarter_car_lqr_native_tyre.ssd")
+    system = ssp.read(tree / "examples" / "quarter_car_lqr_thirdparty_tyre.ssd")
     broken = copy.deepcopy(system)
     (conn,) = [c for c in broken.connections if c.end == ("car", "F_tyre")]
     conn.transformation = None
