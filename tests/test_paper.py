@@ -182,3 +182,24 @@ def test_reduced_report_runs(tmp_path):
     assert np.ptp(parent["lqr.F_des"]) > 1e3  # the step did excite the car
     m = analysis.pressure_metrics(replayed)
     assert 0 < m["lag"] < 20 and m["air"] > 0
+
+
+def test_failed_run_is_one_line_naming_the_run(tmp_path):
+    """A user error inside a worker comes back as one CosimError line naming the run."""
+    _needs_fmus()
+    from cosim.errors import CosimError
+
+    bad = Run("bad_road", scenarios.system_path("quarter_car_passive"), 0.01,
+              scenarios.STEP, params={"road.kind": "no-such-road"}, record=["car.a_s"])
+    with pytest.raises(CosimError) as info:
+        run_all([bad], workers=1, log=lambda s: None)
+    msg = str(info.value)
+    assert "bad_road" in msg and "\n" not in msg
+
+
+def test_missing_fmus_are_refused_in_one_line(monkeypatch, tmp_path):
+    from cosim.errors import CosimError
+
+    monkeypatch.setattr(pipeline, "FMU_DIR", tmp_path)
+    with pytest.raises(CosimError, match=r"Road\.fmu not found.*make fmus"):
+        pipeline.check_inputs()

@@ -8,11 +8,9 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-from cosim.errors import CosimError
-
 from . import freqresp
 from .replay import SYSTEMS, TABLE_FILE, table_from_run, table_output, write_table
-from .runner import Run, ensure_dir, run_all
+from .runner import PaperError, Run, ensure_dir, run_all
 from .scenarios import (EVENTS, EXAMPLES, HC_REPLAY, QC_REPLAY, STEP, event_runs, iso_runs,
                         system_path)
 
@@ -29,10 +27,6 @@ _PRESSURE_REC = {
              (("controller", "p_des"), ("controller", "v_reg"), ("actuator", "p"),
               ("actuator", "F_act"))] + ["reservoir.p_supply", "reservoir.m_used"],
 }
-
-
-class PaperError(CosimError):
-    """The report cannot run (FMUs not built, a system missing); one line."""
 
 
 def check_inputs():

@@ -18,6 +18,12 @@ from typing import Callable
 
 import numpy as np
 
+from cosim.errors import CosimError
+
+
+class PaperError(CosimError):
+    """The report cannot run or a run failed; one line naming the run or file."""
+
 
 @dataclass
 class Run:
@@ -103,14 +109,14 @@ def run_all(runs, workers=2, log=None):
 
     Raises
     ------
-    RuntimeError
-        If a run fails; the message names the run and carries the worker's error.
+    PaperError
+        If a run fails; one line naming the run, with the first line of its error.
     """
     log = log or (lambda s: print(s, flush=True))
     by_name = {r.name: r for r in runs}
     for r in runs:
         if r.after is not None and r.after not in by_name:
-            raise ValueError(f"paper: run {r.name!r} waits for unknown run {r.after!r}")
+            raise PaperError(f"paper: run {r.name!r} waits for unknown run {r.after!r}")
     ctx = multiprocessing.get_context("spawn")
     done, pending, results = 0, {}, {}
     waiting = [r for r in runs if r.after is not None]
@@ -130,7 +136,8 @@ def run_all(runs, workers=2, log=None):
                 except Exception as exc:  # a worker's failure, named by run
                     for f in pending:
                         f.cancel()
-                    raise RuntimeError(f"paper: run {r.name!r} failed: {exc}") from exc
+                    first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+                    raise PaperError(f"paper: run {r.name!r} failed: {first}") from exc
                 done += 1
                 log(f"[{done:2d}/{len(runs)}] {r.label or r.name:<55s} "
                     f"{results[r.name]['_wall']:5.1f} s  (elapsed {time.perf_counter() - t_start:5.1f} s)")
