@@ -194,7 +194,7 @@ def test_failed_run_is_one_line_naming_the_run(tmp_path):
     with pytest.raises(CosimError) as info:
         run_all([bad], workers=1, log=lambda s: None)
     msg = str(info.value)
-    assert "bad_road" in msg and "\n" not in msg
+    assert "bad_road" in msg and "road" in msg.split("failed:")[1] and "\n" not in msg
 
 
 def test_missing_fmus_are_refused_in_one_line(monkeypatch, tmp_path):

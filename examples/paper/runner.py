@@ -71,12 +71,18 @@ def simulate_to_arrays(system, stop, step, params, record):
     -------
     dict
         ``"time"`` (s) and one array per recorded variable; ``"_units"`` maps names to
-        units; ``"_wall"`` is the wall time of the simulation, s.
+        units; ``"_wall"`` is the wall time of the simulation, s. A user error of the
+        run (a ``CosimError``) comes back as ``{"_error": message}``.
     """
     import cosim  # imported in the worker: the parent never loads an FMU
 
     t0 = time.perf_counter()
-    res = cosim.simulate(system, stop=stop, step=step, params=params, record=record)
+    try:
+        res = cosim.simulate(system, stop=stop, step=step, params=params, record=record)
+    except CosimError as exc:
+        # Returned, not raised: after an FMU error the FMU's own clean-up at process
+        # exit can take the worker down before a raised exception reaches the parent.
+        return {"_error": str(exc)}
     data = res.data
     out = {name: np.array(data[name]) for name in data.dtype.names}
     if "time" not in out:
@@ -132,6 +138,8 @@ def run_all(runs, workers=2, log=None):
                 r = pending.pop(fut)
                 try:
                     res = fut.result()
+                    if "_error" in res:
+                        raise PaperError(res["_error"])
                     results[r.name] = {r.rename.get(k, k): v for k, v in res.items()}
                 except Exception as exc:  # a worker's failure, named by run
                     for f in pending:
