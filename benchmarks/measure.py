@@ -93,6 +93,7 @@ def tools(stop, repeats, budget, out_dir):
         runners["ecos (ecospy 0.7.2)"] = lambda: run_process(
             external.ecos_cmd(ssp, stop, step), env={"PATH": "/usr/bin:/bin"})
     runs, failed = _rounds(runners, repeats, budget)
+    work = fmu_steps_per_second(ssp, step)
     rows = []
     for name, rs in runs.items():
         if not rs:
@@ -104,9 +105,23 @@ def tools(stop, repeats, budget, out_dir):
                      "process_wall": median(w for w, _, _ in rs),
                      "process_cpu": median(c for _, c, _ in rs),
                      "loop": median(j[inner_key] for j in inner) if inner else None,
+                     "fmu_steps_per_s": work["ecos" if name.startswith("ecos") else "rates"],
                      "error": failed.get(name)})
     return {"ssp": str(ssp.relative_to(ROOT)) if ssp.is_relative_to(ROOT) else str(ssp),
             "rows": rows, "osp_base_step": step}
+
+
+def fmu_steps_per_second(ssp, osp_base):
+    """``fmi2DoStep`` calls per simulated second: with the rates honoured, and as ecos runs.
+
+    ecos 0.7.2 ignores ``osp:StepSizeHint`` (its CPU time is the same with and without
+    the hints, docs/performance.md), so it steps every unit at its ``--stepSize``.
+    """
+    from cosim import ssp as ssp_mod
+
+    system = ssp_mod.read(ssp)
+    rates = sum(1.0 / (float(c.rate) * system.step) for c in system.components.values())
+    return {"rates": rates, "ecos": len(system.components) / osp_base}
 
 
 def monolithic(stop, repeats, budget):

@@ -53,18 +53,24 @@ def tools_section(res, minimal_key="minimal fmpy loop", ours="our master (cosim.
     body = []
     for r in rows:
         if not r.get("process_wall"):
-            body.append((r["tool"], "–", "failed: " + str(r.get("error")), "–", "–", "–", "–"))
+            body.append((r["tool"], "–", "failed: " + str(r.get("error")), *["–"] * 6))
             continue
         ratio = r["process_wall"] / base["process_wall"] if base else None
+        steps = r.get("fmu_steps_per_s")
+        per = (r["loop"] or r["process_wall"]) / (steps * r["stop"]) if steps else None
         body.append((r["tool"], r["n"], _s(r["process_wall"]), _s(r["process_cpu"]),
-                     _s(r["loop"]), _s(r["stop"] / r["process_wall"]), _s(ratio)))
+                     _s(r["loop"]), _s(r["stop"] / r["process_wall"]), _s(ratio),
+                     f"{steps:.0f}" if steps else "–", _us(per)))
     return (f"## 2. Exported quarter-car pneumatic system (`{res['ssp']}`), whole processes\n\n"
             "Every tool runs the same .ssp (same FMUs, libpython shim inside), "
             f"{rows[0].get('stop', '?')} s simulated at 1 ms (controller and actuator 0.25 ms "
             "where the tool honours the rate annotations). Ratio = tool wall / our master's wall "
-            "(> 1: we are faster). Loop = the tool's own stepping time where it reports one.\n\n"
+            "(> 1: we are faster). Loop = the tool's own stepping time where it reports one. "
+            "FMU steps/s = fmi2DoStep calls per simulated second (ecos ignores the step-size "
+            "hints and steps every unit at the base step); µs / FMU step = loop time (else "
+            "wall) per FMU step.\n\n"
             + table(("tool", "n", "wall s", "CPU s", "loop s", "RTF (process)",
-                     "wall / ours"), body))
+                     "wall / ours", "FMU steps / s", "µs / FMU step"), body))
 
 
 def monolithic_section(rows, cosim_wall=None, cosim_stepping=None):

@@ -21,7 +21,7 @@ from benchmarks.timing import ROOT, python_cmd, run_process
 
 SECTIONS = ("examples", "tools", "monolithic", "scaling", "profile")
 #: seconds each measurement may take (sum ≈ 250 s on the reference machine)
-BUDGETS = {"example": 14.0, "tools": 75.0, "monolithic": 10.0, "scaling_n": 12.0,
+BUDGETS = {"example": 12.0, "tools": 75.0, "monolithic": 10.0, "scaling_n": 10.0,
            "profile": 30.0}
 
 
@@ -52,7 +52,7 @@ def _check_fmus():
 
 
 def run(out, only=SECTIONS, repeats=3, stop=20.0, scaling_stop=2.0, ns=(1, 4, 16, 64),
-        profile_stop=2.0, scale=1.0):
+        profile_stop=1.0, scale=1.0):
     """Run the selected sections; return the results dict (also written to ``out``)."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
