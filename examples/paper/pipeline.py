@@ -139,6 +139,6 @@ def main(out_dir="out/paper", workers=2):
     runs = plan(out)
     print(f"paper: {len(runs)} co-simulations on {min(workers, 2)} worker processes", flush=True)
     results = run_all(runs, workers=workers)
-    path = write_report(out, results, MULTISINE, wall=time.perf_counter() - t0)
+    path = write_report(out, results, MULTISINE, wall=time.perf_counter() - t0, runs=runs)
     print(f"paper: wrote {path} in {time.perf_counter() - t0:.0f} s", flush=True)
     return path

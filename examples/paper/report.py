@@ -11,7 +11,8 @@ from pathlib import Path
 import numpy as np
 
 from . import analysis, figures, freqresp
-from .scenarios import EVENTS, ISO_CLASSES, ISO_SKIP, ISO_SPEED, STEP
+from .scenarios import (EVENTS, HC_REPLAY, ISO_CLASSES, ISO_SKIP, ISO_SPEED, QC_REPLAY,
+                        STEP)
 
 _VARIANTS = ("passive", "lqr", "pneumatic")
 _NAMES = {"passive": "passive", "lqr": "LQR, ideal actuator", "pneumatic": "LQR, pneumatic"}
@@ -237,11 +238,50 @@ from the reservoir for the pneumatic actuator.
 """
 
 
-def write_report(out, results, ms, wall):
-    """Write ``out/report.md`` and its figures; return the path."""
+def section_runs(results, runs):
+    """Appendix: every run with its system, inputs, simulated and wall time."""
+    rows = []
+    for r in runs:
+        system = Path(r.system).name if isinstance(r.system, (str, Path)) else (
+            f"{r.system.name} (road: Table)")
+        inputs = ", ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}"
+                           for k, v in r.params.items() if not k.endswith(".file"))
+        if r.after is not None:
+            inputs = f"table of {r.after}: " + ", ".join(
+                QC_REPLAY if "quarter" in system else HC_REPLAY)
+        res = results[r.name]
+        rows.append([r.name, system, inputs or "–", f"{res['time'][-1]:g}",
+                     f"{res['_wall']:.1f}"])
+    return f"""## Appendix: the runs
+
+Base step {STEP * 1e3:g} ms in every run; each run in a fresh worker process.
+
+{_table(["run", "system", "inputs", "simulated, s", "wall, s"], rows)}
+"""
+
+
+def write_report(out, results, ms, wall, runs=()):
+    """Write ``out/report.md`` and its figures; return the path.
+
+    Parameters
+    ----------
+    out : Path
+        Report directory.
+    results : dict
+        Run name -> results (``examples.paper.runner.run_all``).
+    ms : freqresp.Multisine
+        The multisine of the frequency-response runs.
+    wall : float
+        Wall time so far, s (for the header).
+    runs : sequence of runner.Run
+        The runs, for the appendix (left out if empty).
+    """
     out = Path(out)
-    body = "\n".join([section_frequency(out, results, ms), section_roll(out, results),
-                      section_pressure(out, results), section_ride(results)])
+    parts = [section_frequency(out, results, ms), section_roll(out, results),
+             section_pressure(out, results), section_ride(results)]
+    if runs:
+        parts.append(section_runs(results, runs))
+    body = "\n".join(parts)
     sims = sum(r["_wall"] for r in results.values())
     text = f"""# Bhandari & Subramanian (2010), reproduced by co-simulation
 
