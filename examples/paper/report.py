@@ -120,7 +120,11 @@ actuator can considerably reduce the sprung mass roll" holds. It asks up to
 outside a chamber's range for {beyond:.2f} s of the {stop:g} s, the regulators sit at a
 voltage limit for {pm['t_sat']:.2f} s (summed over both sides), and the pneumatic car
 still rolls {ratio_p:.1f} times less than the passive one. This is where our result differs
-from the paper, whose Fig 13 shows the pressure tracked through the lane change.
+from the paper, which reports the desired pressure tracked "reasonably well" in all of
+Figs 8–13, the lane change included: its lane change was measured car data (scaled), ours
+the ISO 3888-1 path, and with the paper's own parameters (PHYSICS.md §3) the roll demand
+exceeds what the chambers can give. The saturated spans show in Fig 13 as flat tops at
+the supply pressure and at atmosphere.
 """
 
 
