@@ -38,8 +38,8 @@ def ride_metrics(res, skip):
     Returns
     -------
     dict
-        ``aw`` Wk-weighted RMS and ``a_rms`` unweighted RMS of z̈s (m/s²), ``vdv``
-        (m/s^1.75), ``travel_rms``/``travel_peak`` of zs − zu (m), ``dtl`` dynamic tyre
+        ``aw`` Wk-weighted RMS and ``a_rms`` unweighted RMS of z̈s (m/s²),
+        ``travel_rms``/``travel_peak`` of zs − zu (m), ``dtl`` dynamic tyre
         load coefficient (-), ``lift_off`` time without contact (s).
     """
     dt = _dt(res)
@@ -50,7 +50,6 @@ def ride_metrics(res, skip):
     out = {
         "aw": metrics.rms(aw[keep]),
         "a_rms": metrics.rms(a[keep]),
-        "vdv": float((np.sum(aw[keep] ** 4) * dt) ** 0.25),
         "travel_rms": travel_rms,
         "travel_peak": travel_peak,
         "dtl": metrics.dynamic_tyre_load(res["tyre.F_tyre"][keep], TyreParams().F_static),
