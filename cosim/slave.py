@@ -12,6 +12,7 @@ from __future__ import annotations
 import ctypes
 import shutil
 from abc import ABC, abstractmethod
+from collections import deque
 
 import numpy as np
 
@@ -144,13 +145,33 @@ class FmpySlave(Slave):
         self._c = None
         self._instantiated = False
         self._freed = False
+        self._fatal = False
+        self._messages = deque(maxlen=4)  # the FMU's last warnings/errors, for our errors
+        self._callbacks = self._make_callbacks()
+
+    def _make_callbacks(self):
+        """Callbacks whose logger keeps the FMU's own reason for a failure."""
+        from fmpy.fmi2 import defaultCallbacks, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+
+        def logger(_env, _instance, status, _category, message):
+            if status >= WARNING and message:
+                self._messages.append(message.decode("utf-8", "replace").strip())
+
+        cb = fmi2CallbackFunctions()
+        cb.logger = fmi2CallbackLoggerTYPE(logger)
+        cb.allocateMemory = defaultCallbacks.allocateMemory
+        cb.freeMemory = defaultCallbacks.freeMemory
+        return cb
 
     # -- status ----------------------------------------------------------------------
     def _check(self, status: int, what: str) -> None:
         if status > WARNING:
+            # FMI 2.0 §2.1.3: after fmi2Fatal no function of the instance may be called
+            self._fatal = self._fatal or status == FATAL
             at = "" if self.time is None else f" at t = {self.time:.9g} s"
+            reason = f": {self._messages[-1].splitlines()[-1]}" if self._messages else ""
             raise SimulationError(f"component {self.name!r}: {what} returned "
-                                  f"{_STATUS[status] if status < 6 else status}{at}")
+                                  f"{_STATUS[status] if status < 6 else status}{at}{reason}")
 
     def _call(self, what: str, fn, *args) -> None:
         """Call an fmpy wrapper that raises on error, and turn that into our error."""
@@ -166,9 +187,11 @@ class FmpySlave(Slave):
     # -- life cycle ------------------------------------------------------------------
     def instantiate(self) -> None:
         try:
-            self._fmu.instantiate()
+            self._fmu.instantiate(callbacks=self._callbacks, loggingOn=True)
         except Exception as exc:
-            raise SimulationError(f"component {self.name!r}: fmi2Instantiate failed ({exc})") from None
+            reason = f": {self._messages[-1].splitlines()[-1]}" if self._messages else ""
+            raise SimulationError(f"component {self.name!r}: fmi2Instantiate failed "
+                                  f"({exc}){reason}") from None
         self._c = self._fmu.component
         self._instantiated = True
 
@@ -183,14 +206,15 @@ class FmpySlave(Slave):
         self._call("fmi2ExitInitializationMode", self._fmu.exitInitializationMode)
 
     def terminate(self) -> None:
-        self._call("fmi2Terminate", self._fmu.terminate)
+        if not self._fatal:
+            self._call("fmi2Terminate", self._fmu.terminate)
 
     def free(self) -> None:
         if self._freed:
             return
         self._freed = True
         try:
-            if self._instantiated:
+            if self._instantiated and not self._fatal:
                 self._fmu.fmi2FreeInstance(self._c)
             self._fmu.freeLibrary()
         finally:

@@ -103,6 +103,7 @@ def test_info_check_and_export_then_run_the_archive(systems, tmp_path):
     (["run", "{out_to_out}"], ["gain.y", "output"]),
     (["check", "{out_to_out}"], ["gain.y", "output"]),
     (["run", "{failing}"], ["'gain'", "t = 0.004 s", "fmi2DoStep"]),
+    (["run", "{chain}", "--param", "gain.a=nan"], ["'gain'", "fmi2DoStep", "parameter a is NaN"]),
     (["info", "{dir}/nope.fmu"], ["nope.fmu"]),
     (["export", "{chain}", "--out", "{dir}/x.zip"], [".ssp"]),
     (["frobnicate"], ["frobnicate"]),

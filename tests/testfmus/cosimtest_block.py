@@ -39,6 +39,8 @@ class CosimTestBlock(Fmi2Slave):
         self.t = start_time
 
     def do_step(self, current_time, step_size):
+        if self.a != self.a:  # NaN: an exception inside the FMU, its reason must reach the user
+            raise ValueError("CosimTestBlock: parameter a is NaN")
         if current_time + step_size > self.fail_at + 1e-12:
             return False
         self.x += self.u * step_size
