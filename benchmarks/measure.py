@@ -61,6 +61,7 @@ def examples(stop, repeats, budget):
             "process_wall": median(walls), "process_cpu": median(c for _, c, _ in runs[name]),
             "simulate": median(j["simulate"] for j in info),
             "stepping": median(j["stepping"] for j in info),
+            "stepping_cpu": median(j["stepping_cpu"] for j in info),
             "master_share": median(share),
             "steps": info[0]["samples"] - 1,
             "fmi_calls": info[0]["fmi_calls"],
@@ -143,21 +144,29 @@ def monolithic(stop, repeats, budget):
 
 
 def scaling(ns, stop, repeats, budget, out_dir, base="quarter_car_passive"):
-    """Item 4: N independent copies of ``base``; cost per car per base step (stepping only)."""
+    """Item 4: N independent copies of ``base``; cost per car per base step (stepping only).
+
+    All N run in each round (interleaved), and the cost is taken from the worker's CPU
+    time over the stepping phase, so that other load on the machine, which changes the
+    wall time from one run to the next, does not pass for a scaling effect.
+    """
+    ssds = {n: write_scaled(ROOT / "examples" / f"{base}.ssd", n, out_dir / "scaling") for n in ns}
+    runners = {n: (lambda ssd=ssd: run_process(
+        python_cmd("benchmarks.worker", "master", ssd, "--stop", stop))) for n, ssd in ssds.items()}
+    runs, failed = _rounds(runners, repeats, budget)
     rows = []
     for n in ns:
-        ssd = write_scaled(ROOT / "examples" / f"{base}.ssd", n, out_dir / "scaling")
-        cmd = python_cmd("benchmarks.worker", "master", ssd, "--stop", stop)
-        runs, failed = _rounds({n: lambda cmd=cmd: run_process(cmd)}, repeats, budget)
-        if failed:
-            rows.append({"N": n, "error": failed[n]})
+        if not runs[n]:
+            rows.append({"N": n, "error": failed.get(n, "no run")})
             continue
         info = [j for _, _, j in runs[n]]
         steps = info[0]["samples"] - 1
-        per = median(j["stepping"] for j in info) / (n * steps)
         rows.append({"N": n, "n": len(info), "stop": stop, "steps": steps,
                      "stepping": median(j["stepping"] for j in info),
-                     "per_car_step": per, "ssd": str(Path(ssd).name)})
+                     "stepping_cpu": median(j["stepping_cpu"] for j in info),
+                     "per_car_step": median(j["stepping_cpu"] for j in info) / (n * steps),
+                     "per_car_step_wall": median(j["stepping"] for j in info) / (n * steps),
+                     "ssd": str(Path(ssds[n]).name)})
     good = [r for r in rows if "per_car_step" in r]
     if good:
         ref = median(r["per_car_step"] for r in good)

@@ -29,20 +29,22 @@ def examples_section(rows):
     body = []
     for r in rows:
         if "error" in r:
-            body.append((r["system"], "failed: " + r["error"], *["–"] * 7))
+            body.append((r["system"], "failed: " + r["error"], *["–"] * 8))
             continue
         calls = sum(r["fmi_calls"].get(k, 0) for k in
                     ("fmi2DoStep", "fmi2GetReal", "fmi2SetReal", "fmi2GetBoolean",
                      "fmi2SetBoolean", "fmi2GetInteger", "fmi2SetInteger"))
         body.append((r["system"], r["n"], _s(r["process_wall"]), _s(r["stop"] / r["process_wall"]),
-                     _s(r["stepping"]), _s(r["stop"] / r["stepping"]),
+                     _s(r["stepping"]), _s(r.get("stepping_cpu")), _s(r["stop"] / r["stepping"]),
                      f"{100 * r['master_share']:.0f} %",
                      _us(r["stepping"] / r["steps"]), f"{calls / r['steps']:.0f}"))
-    return ("## 1. Example systems, 20 s simulated, our master (instrumented)\n\n"
+    stop = next((r["stop"] for r in rows if "stop" in r), "?")
+    return (f"## 1. Example systems, {stop} s simulated, our master (instrumented)\n\n"
             "Wall = whole process (start-up, FMU loading, run); stepping = first to last "
             "communication point. Master share = stepping time outside FMI calls "
             "(timing slaves; the wrappers' own cost, a few 0.1 µs per call, counts as master).\n\n"
-            + table(("system", "n", "wall s", "RTF (process)", "stepping s", "RTF (stepping)",
+            + table(("system", "n", "wall s", "RTF (process)", "stepping s", "stepping CPU s",
+                     "RTF (stepping)",
                      "master share", "µs / step", "FMI calls / step"), body))
 
 
@@ -93,15 +95,19 @@ def scaling_section(res):
     body = []
     for r in res["rows"]:
         if "error" in r:
-            body.append((r["N"], "failed: " + r["error"], "–", "–", "–"))
+            body.append((r["N"], "failed: " + r["error"], *["–"] * 5))
             continue
-        body.append((r["N"], r["n"], _s(r["stepping"]), _us(r["per_car_step"]),
+        body.append((r["N"], r["n"], _s(r["stepping"]), _s(r["stepping_cpu"]),
+                     _us(r["per_car_step"]), _us(r["per_car_step_wall"]),
                      f"{100 * r['vs_median']:+.0f} %"))
     verdict = "yes" if res["within_25"] else "no"
     return (f"## 4. Scaling: N independent `{res['base']}` cars in one system, "
             f"{res['rows'][0].get('stop', '?')} s simulated\n\n"
-            "Cost per car per base step = stepping time / (N × steps), uninstrumented.\n\n"
-            + table(("N", "n", "stepping s", "µs / car / step", "vs median over N"), body)
+            "Cost per car per base step = the worker's CPU time over the stepping phase / "
+            "(N × steps), uninstrumented; all N run in each round. The ±25 % check is on the "
+            "CPU cost against its median over N.\n\n"
+            + table(("N", "n", "stepping wall s", "stepping CPU s", "CPU µs / car / step",
+                     "wall µs / car / step", "vs median over N"), body)
             + f"\n\nWithin ±25 % across N: **{verdict}**.")
 
 

@@ -21,7 +21,7 @@ from benchmarks.timing import ROOT, python_cmd, run_process
 
 SECTIONS = ("examples", "tools", "monolithic", "scaling", "profile")
 #: seconds each measurement may take (sum ≈ 250 s on the reference machine)
-BUDGETS = {"example": 12.0, "tools": 75.0, "monolithic": 10.0, "scaling_n": 10.0,
+BUDGETS = {"example": 12.0, "tools": 75.0, "monolithic": 10.0, "scaling": 40.0,
            "profile": 30.0}
 
 
@@ -67,7 +67,7 @@ def run(out, only=SECTIONS, repeats=3, stop=20.0, scaling_stop=2.0, ns=(1, 4, 16
     if "monolithic" in only:
         res["monolithic"] = measure.monolithic(stop, repeats, b["monolithic"])
     if "scaling" in only:
-        res["scaling"] = measure.scaling(ns, scaling_stop, repeats, b["scaling_n"], out)
+        res["scaling"] = measure.scaling(ns, scaling_stop, repeats, b["scaling"], out)
     if "profile" in only:
         try:
             _, _, prof = run_process(python_cmd(

@@ -16,20 +16,25 @@ import time
 
 
 class StepClock:
-    """An observer of the master that notes the time of the first and the last sample."""
+    """An observer of the master that notes the time of the first and the last sample.
+
+    Both wall time (``perf_counter``) and this process's CPU time (``process_time``):
+    on a shared machine the CPU time is what the run itself cost.
+    """
 
     def __init__(self):
         self.first = self.last = None
+        self.cpu_first = self.cpu_last = None
         self.samples = 0
 
     def start(self, columns, units, meta):
         pass
 
     def observe(self, t, values):
-        now = time.perf_counter()
+        now, cpu = time.perf_counter(), time.process_time()
         if self.first is None:
-            self.first = now
-        self.last = now
+            self.first, self.cpu_first = now, cpu
+        self.last, self.cpu_last = now, cpu
         self.samples += 1
 
     def finish(self, error):
@@ -48,7 +53,8 @@ def run_master(path, stop, step=None, instrument=False, record=None):
     t0 = time.perf_counter()
     res = cosim.simulate(path, stop=stop, step=step, record=record, observers=[steps])
     wall = time.perf_counter() - t0
-    out = {"simulate": wall, "stepping": steps.last - steps.first, "samples": steps.samples,
+    out = {"simulate": wall, "stepping": steps.last - steps.first,
+           "stepping_cpu": steps.cpu_last - steps.cpu_first, "samples": steps.samples,
            "columns": len(res.columns) - 1}
     if instrument:
         out.update(fmi_total=clock.total, fmi_stepping=clock.stepping(),
