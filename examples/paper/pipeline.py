@@ -135,7 +135,9 @@ def main(out_dir="out/paper", workers=2):
 
     t0 = time.perf_counter()
     check_inputs()
-    out = ensure_dir(out_dir)
+    # absolute: the runs hand file paths (replay tables) to FMUs, which resolve a
+    # relative path against their own resources folder, not our working directory
+    out = ensure_dir(Path(out_dir).resolve())
     runs = plan(out)
     print(f"paper: {len(runs)} co-simulations on {min(workers, 2)} worker processes", flush=True)
     results = run_all(runs, workers=workers)
