@@ -52,7 +52,7 @@ class Variable:
     Attributes
     ----------
     name : str
-        FMI name (INTERFACES.md); may be structured, e.g. ``y[1]``.
+        FMI name (docs/interfaces.md); may be structured, e.g. ``y[1]``.
     type : str
         ``Real``, ``Integer``, ``Boolean`` or ``String``.
     causality, variability : str

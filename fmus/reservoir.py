@@ -20,7 +20,7 @@ class Reservoir(UnitSlave):
     """FMU ``Reservoir``: p_supply and m_used from the actuators' draw."""
 
     DESCRIPTION = ("Isothermal air reservoir (90 L, 900 kPa gauge by default) with optional "
-                   "compressor hysteresis; exact steps with the draw held (PHYSICS.md "
+                   "compressor hysteresis; exact steps with the draw held (docs/physics.md "
                    "section 4)")
     VARIABLES = parameters_of(ReservoirParams, _META) + (
         input_("m_dot_1", "kg/s", "Mass flow drawn by actuator 1", min=0.0),

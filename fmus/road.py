@@ -28,7 +28,7 @@ class Road(UnitSlave):
 
     DESCRIPTION = ("Road input under the wheel: impulse, step, pulse, half-cosine bump, "
                    "sine sweep or ISO 8608 random road (Bhandari & Subramanian 2010, "
-                   "Figs 8-12; PHYSICS.md section 6)")
+                   "Figs 8-12; docs/physics.md section 6)")
     VARIABLES = parameters_of(RoadParams, _META) + (
         output("z_r", "m", "Road height under the wheel, up"),
         output("v_r", "m/s", "Road height rate (exact derivative of z_r)"),

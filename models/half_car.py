@@ -3,10 +3,10 @@
 State ``x = [α1, α̇1, α2, α̇2]`` (axle roll α1, body roll α2, rad and rad/s), inputs the
 right and left suspension forces ``[Fr, Fl]`` (N, push the masses apart), disturbance
 the lateral acceleration ``ay`` (m/s², positive to the right). Roll is positive when it
-lifts the right side (INTERFACES.md).
+lifts the right side (docs/interfaces.md).
 
 Eq (6) as printed has the track ``t`` in the suspension terms; the paper's own A and B
-matrices use the spring base ``s``, and so does this module (PHYSICS.md §2). Left and
+matrices use the spring base ``s``, and so does this module (docs/physics.md §2). Left and
 right stiffness and damping are kept separate: the roll stiffness is
 ``(ksl + ksr) s²/4``, so an asymmetric vehicle keeps its total roll rate.
 """
@@ -20,7 +20,7 @@ from .units import G, kgf_per_mm
 #: Table I weights ρ1..ρ6 of index (8), on α1², α̇1², α2², α̇2², Fr², Fl².
 RHO_HALF = (16.0, 16.0, 4e4, 16.0, 1e-9, 1e-9)
 
-#: Output names of :func:`unit_state_space`, in row order (INTERFACES.md, HalfCarRoll).
+#: Output names of :func:`unit_state_space`, in row order (docs/interfaces.md, HalfCarRoll).
 UNIT_OUTPUTS = ("alpha_s", "omega_s", "alpha_u", "omega_u",
                 "defl_r", "defl_l", "defl_rate_r", "defl_rate_l")
 
@@ -30,7 +30,7 @@ _BS = 2.0 * 0.35 * math.sqrt(_KS * _MS / 2.0)  # ζ = 0.35 per side on Ms/2
 
 @dataclass(frozen=True)
 class HalfCarParams:
-    """Half-car parameters, Table II (rates read as kgf/mm, PHYSICS.md §3).
+    """Half-car parameters, Table II (rates read as kgf/mm, docs/physics.md §3).
 
     Attributes
     ----------
@@ -145,7 +145,7 @@ def unit_state_space(p):
     C : ndarray, shape (8, 4)
     D : ndarray, shape (8, 3)
         For ``y = UNIT_OUTPUTS`` (rad, rad/s, m, m/s), with
-        ``defl_r = +(s/2)(α2 − α1)`` and ``defl_l = −(s/2)(α2 − α1)`` (INTERFACES.md).
+        ``defl_r = +(s/2)(α2 − α1)`` and ``defl_l = −(s/2)(α2 − α1)`` (docs/interfaces.md).
         ``D`` is zero: no output feeds through.
     """
     A, B, E = state_space(p)

@@ -1,4 +1,4 @@
-"""Exact zero-order-hold stepping of linear units (PHYSICS.md §1, last paragraph).
+"""Exact zero-order-hold stepping of linear units (docs/physics.md §1, last paragraph).
 
 A linear co-simulation unit holds its inputs over a communication step, so the step is
 integrated exactly by the matrix exponential of the augmented system. ``expm`` runs once

@@ -2,7 +2,7 @@
 
 Minimises ``J = ∫ xᵀQx + 2xᵀN u + uᵀR u dt`` for ``ẋ = A x + B u``; the control is
 ``u = -K x`` with ``K = R⁻¹(BᵀP + Nᵀ)`` and ``P`` the stabilizing solution of the
-algebraic Riccati equation (10) written with the cross term (PHYSICS.md §1):
+algebraic Riccati equation (10) written with the cross term (docs/physics.md §1):
 
     AᵀP + PA − (PB + N) R⁻¹ (BᵀP + Nᵀ) + Q = 0.
 """

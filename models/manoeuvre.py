@@ -1,4 +1,4 @@
-"""Lateral-acceleration inputs ay(t) of the half car (eqs 5–6, PHYSICS.md §6).
+"""Lateral-acceleration inputs ay(t) of the half car (eqs 5–6, docs/physics.md §6).
 
 The paper drove its roll model with a car's measured double lane change scaled by
 1/10; without those data we use the ISO 3888-1 course: lanes of 15 m, 25 m and
@@ -6,7 +6,7 @@ The paper drove its roll model with a car's measured double lane change scaled b
 cycloid y = Y[ξ/L − sin(2πξ/L)/(2π)], whose ay = V² y'' = V² (2πY/L²) sin(2πξ/L)
 is zero, with zero slope of y, at both ends, so ay is continuous everywhere.
 
-Sign: ``a_y`` > 0 is toward the right (INTERFACES.md). The first lane change goes
+Sign: ``a_y`` > 0 is toward the right (docs/interfaces.md). The first lane change goes
 to the **left** (the ISO 3888-1 overtaking manoeuvre in right-hand traffic), so
 the first transition starts with ay < 0; the second, back to the right, starts
 with ay > 0.

@@ -1,4 +1,4 @@
-"""Ride, road-holding, roll and tracking metrics (PHYSICS.md §7).
+"""Ride, road-holding, roll and tracking metrics (docs/physics.md §7).
 
 The paper judges its controllers by the sprung-mass acceleration (index (4)), the
 tyre deflection and the body roll (index (8)); it notes that the unweighted RMS of

@@ -1,7 +1,7 @@
 """Pneumatic force actuator: regulator, orifice flow and chamber, eqs (12)–(19).
 
 The electro-pneumatic regulator (EPR) opens an area ``AP`` (eq 12); air flows through it
-isentropically (eqs 13–16, with the choked branch the paper leaves out, PHYSICS.md §4)
+isentropically (eqs 13–16, with the choked branch the paper leaves out, docs/physics.md §4)
 from the supply into the chamber (``AP > 0``) or from the chamber to atmosphere
 (``AP < 0``); the chamber pressure follows eq (18) with the paper's isentropic
 temperature. The functions here are the one copy of that model: the actuator integrates
@@ -20,7 +20,7 @@ class ChamberVolumeError(ValueError):
 
 @dataclass(frozen=True)
 class PneumaticParams:
-    """Actuator parameters (Table III, PHYSICS.md §4).
+    """Actuator parameters (Table III, docs/physics.md §4).
 
     Attributes
     ----------
@@ -87,7 +87,7 @@ def regulator_area(p, v_reg, pb):
 
     ``AP = k (Pset + Patm − Pb) / (Pset + Patm)`` with ``Pset = 90 kPa/V · Vreg``
     (gauge). The command is clamped to 0…v_max first; the area is clamped to ±k because
-    at low Vreg the formula gives exhaust openings many times k (PHYSICS.md §4).
+    at low Vreg the formula gives exhaust openings many times k (docs/physics.md §4).
 
     Parameters
     ----------

@@ -4,7 +4,7 @@ The error ``e = Pbdes − Pb`` is made to decay as ``ė = −C e`` (eq 21), so t
 must see ``Ṗb = Ṗbdes + C (Pbdes − Pb)`` (eq 22). The law solves the actuator's own
 chamber equation (18) for the mass flow, the orifice law for the opening that passes it
 (eq 23, generalised to filling or venting, choked or not) and eq (12) for the voltage
-(PHYSICS.md §5). Every model function comes from ``pneumatic``: one copy of the physics.
+(docs/physics.md §5). Every model function comes from ``pneumatic``: one copy of the physics.
 """
 from dataclasses import dataclass
 
@@ -64,7 +64,7 @@ def required_area(p, m_dot, pb, p_supply):
 def regulator_voltage(p, AP, pb):
     """Regulator command that opens ``AP``: eq (12) inverted, clamped to 0…v_max, V.
 
-    ``Vreg = [k (Patm − Pb) − AP Patm] / [90 kPa/V · (AP − k)]`` (PHYSICS.md §5).
+    ``Vreg = [k (Patm − Pb) − AP Patm] / [90 kPa/V · (AP − k)]`` (docs/physics.md §5).
     ``AP → k`` needs an infinite set-point, so ``AP >= k`` gives v_max.
 
     Parameters

@@ -1,6 +1,6 @@
 """Quarter-car model of the paper, eqs (1)-(4) and (9)-(11).
 
-Two forms of the same 2-DOF system (PHYSICS.md §1):
+Two forms of the same 2-DOF system (docs/physics.md §1):
 
 - :func:`paper_state_space`, the paper's state ``x = [zs - zu, żs, zu - zr, żu]`` with
   the actuator force ``Fa`` as input and the road *velocity* ``żr`` as disturbance;
@@ -8,7 +8,7 @@ Two forms of the same 2-DOF system (PHYSICS.md §1):
 - :func:`split_state_space`, absolute deviations ``x = [zs, vs, zu, vu]`` driven by the
   tyre force and the actuator force, for co-simulation where the tyre is its own unit.
 
-Signs follow INTERFACES.md: positions up, ``Fa`` (``F_act``) pushes the masses apart,
+Signs follow docs/interfaces.md: positions up, ``Fa`` (``F_act``) pushes the masses apart,
 ``F_tyre`` is the road's force on the wheel, positive up.
 """
 from dataclasses import dataclass
@@ -21,7 +21,7 @@ from .units import kgf_per_mm
 #: Table I weights (ρ1..ρ4) of index (4), on (zs-zu)², żs², (zu-zr)², żu².
 RHO_QUARTER = (1e4, 100.0, 1.5e5, 100.0)
 
-#: Output names of :func:`split_state_space`, in row order (INTERFACES.md, QuarterCar).
+#: Output names of :func:`split_state_space`, in row order (docs/interfaces.md, QuarterCar).
 SPLIT_OUTPUTS = ("z_s", "v_s", "a_s", "z_u", "v_u", "a_u", "defl", "defl_rate")
 
 _MS, _KS = 4610.0 / 2.0, kgf_per_mm(42.0)
@@ -30,7 +30,7 @@ _ZETA = 0.35
 
 @dataclass(frozen=True)
 class QuarterCarParams:
-    """Quarter-car parameters: one side of the paper's axle (PHYSICS.md §1, §3).
+    """Quarter-car parameters: one side of the paper's axle (docs/physics.md §1, §3).
 
     Attributes
     ----------
@@ -113,7 +113,7 @@ def lqr_weights(p, rho=RHO_QUARTER):
     """Weights of index (4) as ``J = ∫ xᵀQx + 2xᵀN Fa + Faᵀ R Fa dt``.
 
     Because ``z̈s`` depends on ``Fa``, squaring it gives the cross term:
-    ``Q = C1ᵀC1 + diag(ρ)``, ``N = C1ᵀD1``, ``R = D1ᵀD1`` (PHYSICS.md §1).
+    ``Q = C1ᵀC1 + diag(ρ)``, ``N = C1ᵀD1``, ``R = D1ᵀD1`` (docs/physics.md §1).
 
     Parameters
     ----------

@@ -1,4 +1,4 @@
-"""Air reservoir feeding the actuators: 90 L, isothermal at T0 (PHYSICS.md §4).
+"""Air reservoir feeding the actuators: 90 L, isothermal at T0 (docs/physics.md §4).
 
 The paper's rig has a compressor and a 90 L storage reservoir at up to 900 kPa gauge;
 its pressure falls as the regulators draw air. The reservoir is large and slow next to

@@ -1,4 +1,4 @@
-"""Road profiles zr(t) and their exact rates żr(t) (PHYSICS.md §6).
+"""Road profiles zr(t) and their exact rates żr(t) (docs/physics.md §6).
 
 The quarter car's disturbance is the road *velocity* żr (L = [0, 0, −1, 0]ᵀ in
 eqs 9–11) and the tyre damping needs it too, so every profile comes with its
@@ -209,7 +209,7 @@ class SineSum:
 
 
 def iso8608_profile(iso_class="C", n_min=0.011, n_max=2.83, n_waves=2000, seed=0):
-    """ISO 8608 random profile as a sum of sinusoids (PHYSICS.md §6).
+    """ISO 8608 random profile as a sum of sinusoids (docs/physics.md §6).
 
     h(x) = Σ √(2 Gd(nᵢ) Δnᵢ) cos(2π nᵢ x + φᵢ) with nᵢ log-spaced over
     [n_min, n_max] (equal cells in log n: many waves in the low, energetic octaves,
@@ -269,7 +269,7 @@ def _check(params):
 
 
 class Road:
-    """Road input zr(t), żr(t) selected by :class:`RoadParams` (PHYSICS.md §6).
+    """Road input zr(t), żr(t) selected by :class:`RoadParams` (docs/physics.md §6).
 
     Stateless apart from the precomputed ISO 8608 waves, so an FMU may call it at
     any time and save its state with ``copy.deepcopy``.

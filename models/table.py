@@ -1,6 +1,6 @@
 """Time tables read from CSV: measured road or manoeuvre data, recorded demands.
 
-The paper drove its half car with measured (scaled) car data (PHYSICS.md §6); a
+The paper drove its half car with measured (scaled) car data (docs/physics.md §6); a
 Table replays such data, interpolated linearly in time and held at the ends.
 """
 from __future__ import annotations

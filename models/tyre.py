@@ -1,7 +1,7 @@
 """Point-contact tyre with lift-off, the ``kt (zu - zr)`` term of eq (2) as a unit.
 
-The tyre is its own co-simulation unit (PHYSICS.md §1), so that a nonlinear tyre or one
-from another tool can replace it. Force conventions are those of INTERFACES.md.
+The tyre is its own co-simulation unit (docs/physics.md §1), so that a nonlinear tyre or one
+from another tool can replace it. Force conventions are those of docs/interfaces.md.
 """
 from dataclasses import dataclass
 

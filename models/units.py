@@ -1,7 +1,7 @@
 """Physical constants and unit conversions used across the models.
 
 One concept, one place: every other module takes its constants from here, so the
-paper's Table II reading (kgf/mm, PHYSICS.md §3) is decided in a single spot.
+paper's Table II reading (kgf/mm, docs/physics.md §3) is decided in a single spot.
 """
 
 #: Standard gravity as used by the kilogram-force, N per kgf (exact by definition).
@@ -18,7 +18,7 @@ def kgf_per_mm(x):
     """Convert a spring rate from kgf/mm to N/m.
 
     The paper's Table II prints "kgf/m", but only kgf/mm gives a vehicle that is
-    statically stable in roll (PHYSICS.md §3), so rates are read as kgf/mm.
+    statically stable in roll (docs/physics.md §3), so rates are read as kgf/mm.
 
     Parameters
     ----------

@@ -1,6 +1,6 @@
 """Accuracy of the co-simulated quarter car against one ODE assembled by hand.
 
-The reference is the quarter car of PHYSICS.md §1 with the tyre of INTERFACES.md
+The reference is the quarter car of docs/physics.md §1 with the tyre of docs/interfaces.md
 (lift-off included), written out below as a single ODE and integrated by
 ``scipy.integrate.solve_ivp`` (DOP853, rtol 1e-10); the LQR gain comes from
 python-control's ``lqr`` with the cross term of index (4). Parameters are read from the

@@ -10,7 +10,7 @@ from fmpy.validation import validate_fmu
 
 from tests import fmu_tasks
 
-# INTERFACES.md, the contract: unit -> {variable: (causality, unit)}.
+# docs/interfaces.md, the contract: unit -> {variable: (causality, unit)}.
 CONTRACT = {
     "Road": {"z_r": ("output", "m"), "v_r": ("output", "m/s")},
     "Manoeuvre": {"a_y": ("output", "m/s2")},

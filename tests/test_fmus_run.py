@@ -131,7 +131,7 @@ def test_actuator_1_5_10_ms_match_a_0_1_ms_run(fmu_dir):
         p_at = np.array([p_fine[round(x, 6)] for x in t])
         err = np.abs(p - p_at).max()
         assert err < 1e-6 * p_at.max() + 1.0, (h, err)
-        # the force is the pressure about the preload times the area (INTERFACES.md)
+        # the force is the pressure about the preload times the area (docs/interfaces.md)
         assert np.allclose(np.array(rows)[:, 1], (p - P_ATM - P_BIAS) * AB, atol=1e-6)
 
 
@@ -184,7 +184,7 @@ def test_half_car_static_roll_against_hand_solved_equilibrium(fmu_dir):
     a1, a2 = solve(M, [-Mu * h1, -Ms * h2])
     end = rows[-1]
     assert end[0] == pytest.approx(a1, rel=1e-3) and end[1] == pytest.approx(a2, rel=1e-3)
-    assert a2 == pytest.approx(0.137, rel=0.02)            # PHYSICS.md §3
+    assert a2 == pytest.approx(0.137, rel=0.02)            # docs/physics.md §3
     assert end[2] == pytest.approx(s / 2 * (a2 - a1), rel=1e-3) and end[3] == -end[2]
 
 
@@ -214,7 +214,7 @@ def test_signal_units_and_algebraic_units_against_closed_forms(fmu_dir, csv_file
     assert np.allclose(y2, np.interp(t, [0, 1, 3], [10, 10, 20]), atol=1e-12)
     assert np.all(np.array(table[1])[:, 3:-1] == 0.0)      # y[3].. unused, n_columns last
     a_y = np.array(dlc[1])[:, 1]
-    V = 50 / 3.6                                           # PHYSICS.md §6, x 1/10
+    V = 50 / 3.6                                           # docs/physics.md §6, x 1/10
     assert abs(a_y).max() == pytest.approx(0.1 * V**2 * 2 * np.pi * 3.5 / 25**2, rel=1e-3)
     t, p, m_used = np.array(res[0]), *np.array(res[1]).T
     m0 = (900e3 + P_ATM) * 0.090 / (287.0 * 298.0)

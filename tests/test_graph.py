@@ -11,7 +11,7 @@ import pytest
 from cosim import graph
 from cosim.graph import Loop, Op
 
-# The quarter car of INTERFACES.md: the vehicle's a_s depends on its force inputs at the
+# The quarter car of docs/interfaces.md: the vehicle's a_s depends on its force inputs at the
 # same instant, its positions and velocities do not; the tyre force depends on all four
 # tyre inputs; the road has no inputs.
 QC_FT = {

@@ -1,4 +1,4 @@
-"""Half-car roll (eqs 5-8): modes and static gradient of PHYSICS.md §3, hand formulas, signs."""
+"""Half-car roll (eqs 5-8): modes and static gradient of docs/physics.md §3, hand formulas, signs."""
 import numpy as np
 import pytest
 
@@ -37,7 +37,7 @@ def test_static_roll_gradient():
     p = hc.HalfCarParams()
     A, _, E = hc.state_space(p)
     x = np.linalg.solve(A, -E[:, 0])  # A x + E ay = 0 with ay = 1 m/s²
-    assert x[2] == pytest.approx(0.137, abs=0.002)   # PHYSICS.md: ≈ 0.137 rad per m/s²
+    assert x[2] == pytest.approx(0.137, abs=0.002)   # docs/physics.md: ≈ 0.137 rad per m/s²
     assert np.degrees(x[2]) * 9.81 == pytest.approx(77, abs=2)  # ≈ 77°/g
     a1, a2 = _hand_static(p)
     assert x[0] == pytest.approx(a1, rel=1e-10)
@@ -90,7 +90,7 @@ def test_unit_outputs_and_deflection_signs():
 
 
 def test_right_turn_and_right_force_lift_the_right_side():
-    """INTERFACES.md: ay > 0 rolls the body right side up; so does a held Fr > 0."""
+    """docs/interfaces.md: ay > 0 rolls the body right side up; so does a held Fr > 0."""
     p = hc.HalfCarParams()
     A, Bu, C, _ = hc.unit_state_space(p)
     for u in ([1.0, 0.0, 0.0], [0.0, 1000.0, 0.0], [0.0, 0.0, -1000.0]):

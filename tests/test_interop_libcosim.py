@@ -65,7 +65,7 @@ def _reservoir(out):
 
 
 def _pressure_controller(out):
-    # no force demand: the desired pressure is the bias, Patm + 450 kPa (PHYSICS.md §4)
+    # no force demand: the desired pressure is the bias, Patm + 450 kPa (docs/physics.md §4)
     assert out["p_des"] == pytest.approx(P_ATM + 450e3)
 
 

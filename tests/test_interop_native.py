@@ -1,6 +1,6 @@
 """The native ("third-party") C test FMUs: valid FMI 2.0, and the physics they claim.
 
-Independent references: the tyre's closed form with PHYSICS.md's numbers, and for the
+Independent references: the tyre's closed form with docs/physics.md's numbers, and for the
 vehicle the exact zero-order-hold solution from scipy's matrix exponential of
 eqs (1)-(2) written out here.
 """
@@ -21,7 +21,7 @@ pytestmark = [pytest.mark.interop,
               pytest.mark.skipif(tasks.gcc() is None, reason="needs gcc for native FMUs")]
 
 MS, MU = 2305.0, 325.0
-KS, KT = 42 * 9806.65, 112 * 9806.65      # kgf/mm, PHYSICS.md §3
+KS, KT = 42 * 9806.65, 112 * 9806.65      # kgf/mm, docs/physics.md §3
 BS = 2 * 0.35 * math.sqrt(KS * MS)
 F_STATIC = (MS + MU) * 9.81
 

@@ -29,7 +29,7 @@ def test_lqr_against_python_control_and_residual(name, A, B, Q, N, R):
 
 
 def test_cross_term_equals_transformed_form():
-    """PHYSICS.md §1: with Ā = A − B R⁻¹Nᵀ, Q̄ = Q − N R⁻¹Nᵀ the plain CARE gives the same P."""
+    """docs/physics.md §1: with Ā = A − B R⁻¹Nᵀ, Q̄ = Q − N R⁻¹Nᵀ the plain CARE gives the same P."""
     p = qc.QuarterCarParams()
     A, B, _ = qc.paper_state_space(p)
     Q, N, R = qc.lqr_weights(p)

@@ -34,7 +34,7 @@ def test_peaks_and_their_times_equal_the_closed_form():
 
 
 def test_car_level_peaks_of_physics_md():
-    # PHYSICS.md §6: ≈ 4.7 m/s² on the 30 m and ≈ 6.8 m/s² on the 25 m transition.
+    # docs/physics.md §6: ≈ 4.7 m/s² on the 30 m and ≈ 6.8 m/s² on the 25 m transition.
     t = np.linspace(0, 10, 100001)
     a = double_lane_change(t, scale=1.0)
     first = t < T0 + S2 / V

@@ -67,7 +67,7 @@ def test_split_closed_with_tyre_has_paper_eigenvalues():
 
 
 def test_modes_body_and_wheel_hop():
-    """PHYSICS.md §1: body mode ≈ 1.9 Hz, wheel hop ≈ 10.5 Hz."""
+    """docs/physics.md §1: body mode ≈ 1.9 Hz, wheel hop ≈ 10.5 Hz."""
     A, _, _ = qc.paper_state_space(qc.QuarterCarParams())
     ev = np.linalg.eigvals(A)
     fn = np.sort(np.abs(ev[ev.imag > 0]) / (2 * np.pi))
@@ -81,7 +81,7 @@ def test_default_parameters_from_table_ii():
     assert p.ks == pytest.approx(42 * 9806.65)
     assert p.kt == pytest.approx(112 * 9806.65)
     assert p.bs == pytest.approx(2 * 0.35 * np.sqrt(p.ks * 2305.0))
-    assert p.bs == pytest.approx(21.6e3, rel=0.01)  # PHYSICS.md §1
+    assert p.bs == pytest.approx(21.6e3, rel=0.01)  # docs/physics.md §1
     assert kgf_per_mm(1.0) == pytest.approx(9806.65)
 
 

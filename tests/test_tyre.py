@@ -1,4 +1,4 @@
-"""Tyre with lift-off (INTERFACES.md): force in contact and at the lift-off threshold."""
+"""Tyre with lift-off (docs/interfaces.md): force in contact and at the lift-off threshold."""
 import pytest
 
 from models.tyre import TyreParams, tyre_force

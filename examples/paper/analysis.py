@@ -1,4 +1,4 @@
-"""Numbers of the report, computed from the co-simulation results (PHYSICS.md §7).
+"""Numbers of the report, computed from the co-simulation results (docs/physics.md §7).
 
 Every function takes the result dicts of :mod:`examples.paper.runner` (``"time"`` and
 ``"component.variable"`` arrays) and returns plain floats, so the report text never

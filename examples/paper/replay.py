@@ -22,7 +22,7 @@ from .scenarios import EXAMPLES, HC_REPLAY, HERE, QC_REPLAY
 
 SYSTEMS = {"quarter": HERE / "replay_quarter_car.ssd", "half": HERE / "replay_half_car.ssd"}
 
-#: Name of the Table unit's file parameter (INTERFACES.md: a CSV, time first).
+#: Name of the Table unit's file parameter (docs/interfaces.md: a CSV, time first).
 TABLE_FILE = "table.file"
 
 
@@ -118,7 +118,7 @@ def build_system(car, fmu_dir=None, rate="1/4"):
     rate : str, int or Fraction
         Rate of controller and actuator relative to the base step; default 1/4, as
         in examples/*_pneumatic.ssd, so the replay and the closed loop sample the
-        control law alike (PHYSICS.md §5).
+        control law alike (docs/physics.md §5).
 
     Returns
     -------

@@ -116,13 +116,13 @@ ISO 3888-1 lane change at 50 km/h, lateral acceleration scaled by 1/10 as in the
 The ideal actuator cuts the peak body roll {ratio:.0f}-fold: the paper's "active force
 actuator can considerably reduce the sprung mass roll" holds. It asks up to
 {fr / 1e3:.1f} kN of right–left force difference. The pneumatic actuators cannot give it
-(PHYSICS.md §3: at most (P_supply − Patm) A_b = {cap / 1e3:.1f} kN of difference): the demand lies
+(docs/physics.md §3: at most (P_supply − Patm) A_b = {cap / 1e3:.1f} kN of difference): the demand lies
 outside a chamber's range for {beyond:.2f} s of the {stop:g} s, the regulators sit at a
 voltage limit for {pm['t_sat']:.2f} s (summed over both sides), and the pneumatic car
 still rolls {ratio_p:.1f} times less than the passive one. This is where our result differs
 from the paper, which reports the desired pressure tracked "reasonably well" in all of
 Figs 8–13, the lane change included: its lane change was measured car data (scaled), ours
-the ISO 3888-1 path, and with the paper's own parameters (PHYSICS.md §3) the roll demand
+the ISO 3888-1 path, and with the paper's own parameters (docs/physics.md §3) the roll demand
 exceeds what the chambers can give. The saturated spans show in Fig 13 as flat tops at
 the supply pressure and at atmosphere.
 """
@@ -166,8 +166,10 @@ closed loop {mc['t_sat']:.3f} s at 0 or 10 V).
 Top of each figure: the paper's method, the force demand of the ideal-actuator run
 (and its deflection) replayed through a `Table` into controller + actuator + reservoir;
 bottom: the pneumatic actuator in the closed loop. Controller and actuator step at
-{STEP / 4 * 1e3:g} ms (rate 1/4 of the {STEP * 1e3:g} ms base step) since the sampled
-law e(k+1) = (1 − C h) e(k) with C = 400 1/s needs h ≤ 1.25 ms (PHYSICS.md §5).
+{STEP / 4 * 1e3:g} ms (rate 1/4 of the {STEP * 1e3:g} ms base step): sampled at a step h,
+the law (22) with C = 400 1/s tracks without overshoot only up to h ≈ 2.7 ms in our model
+(the regulator's own pressure feedback helps; 1.25 ms with the opening held), and the
+finer step keeps the sampling out of the tracking lag (docs/physics.md §5).
 
 {_table(["run", "RMS(p_des − p), kPa", "lag, ms", "t at 0/10 V, s", "air used, g (free air)",
          "demand beyond range, s"], rows)}

@@ -4,7 +4,7 @@ Every number and figure of the report comes from one of these runs. Inputs are c
 to stay near the actuators' range, as the paper's figures do (quarter-car road
 events of 10 mm, half-car lateral pulses of 0.3–0.4 m/s²), so that the pressure figures show
 tracking rather than saturation; the lane change is the paper's (scaled by 1/10), and
-there the half car's actuators saturate (PHYSICS.md §3), which the report counts.
+there the half car's actuators saturate (docs/physics.md §3), which the report counts.
 """
 from __future__ import annotations
 
@@ -17,7 +17,7 @@ EXAMPLES = Path(__file__).resolve().parent.parent
 HERE = Path(__file__).resolve().parent
 
 #: Base communication step of every run, s. The controller–actuator pair needs 1 ms or
-#: less (PHYSICS.md §5: e(k+1) = (1 − C h) e(k), C = 400 1/s); the Wk weighting and
+#: less (docs/physics.md §5: e(k+1) = (1 − C h) e(k), C = 400 1/s); the Wk weighting and
 #: the 30 Hz top of Figs 3–4 are well resolved at 1 kHz.
 STEP = 1e-3
 
