@@ -17,7 +17,8 @@ import json
 import pstats
 import timeit
 
-LAYERS = (  # (layer, substring of the file path or function), first match wins
+FMI_LAYER = "FMI calls: ctypes + PythonFMU C++ (self time of cosim/slave.py get/set/do_step)"
+LAYERS = (  # (layer, substring of the file path), first match wins
     ("actuator sub-steps (models/pneumatic.py)", "models/pneumatic.py"),
     ("pressure law (models/pressure_control.py)", "models/pressure_control.py"),
     ("linear units, numpy (models/linear.py)", "models/linear.py"),
@@ -25,7 +26,7 @@ LAYERS = (  # (layer, substring of the file path or function), first match wins
     ("unit get/set/step (fmus/base.py)", "fmus/base.py"),
     ("unit wrappers (fmus/*.py)", "/fmus/"),
     ("PythonFMU runtime", "pythonfmu"),
-    ("master (cosim/)", "/cosim/"),
+    ("master, rest of cosim/", "/cosim/"),
     ("fmpy", "fmpy"),
     ("numpy", "numpy"),
 )
@@ -33,23 +34,48 @@ LAYERS = (  # (layer, substring of the file path or function), first match wins
 
 def _layer(filename, func):
     where = f"{filename}:{func}"
+    if filename.endswith("cosim/slave.py") and func in ("get", "set", "do_step"):
+        return FMI_LAYER
     for name, key in LAYERS:
         if key in where:
             return name
     if filename == "~":
-        return "built-ins (ctypes calls, numpy C, ...)"
+        return "built-ins (numpy C functions, math, ...)"
     return "other Python"
 
 
+class ProfileWindow:
+    """An observer of the master that profiles from the first sample to the end of the run.
+
+    So the profile holds the stepping phase only, not imports and FMU loading. ctypes
+    calls are not profiled entries of their own: the time inside an FMI call, less the
+    unit's Python code it runs, is the self time of the ``cosim.slave`` method that
+    made the call.
+    """
+
+    def __init__(self):
+        self.prof = cProfile.Profile()
+        self.on = False
+
+    def start(self, columns, units, meta):
+        pass
+
+    def observe(self, t, values):
+        if not self.on:
+            self.on = True
+            self.prof.enable()
+
+    def finish(self, error):
+        self.prof.disable()
+
+
 def profile_run(path, stop, top=20):
-    """cProfile ``cosim.simulate(path, stop)``; return layers and top functions by self time."""
+    """cProfile the stepping of ``cosim.simulate(path, stop)``: layers, top self times."""
     import cosim
 
-    prof = cProfile.Profile()
-    prof.enable()
-    cosim.simulate(path, stop=stop)
-    prof.disable()
-    stats = pstats.Stats(prof).stats
+    window = ProfileWindow()
+    cosim.simulate(path, stop=stop, observers=[window])
+    stats = pstats.Stats(window.prof).stats
     total = sum(v[2] for v in stats.values())
     layers, rows = {}, []
     for (filename, line, func), (cc, nc, tt, ct, _) in stats.items():

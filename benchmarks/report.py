@@ -148,9 +148,10 @@ def profile_section(prof):
     micro = table(("operation", "µs per call (or count)"),
                   [(k, f"{v:.2g}" if "sub-steps per" in k else _us(v))
                    for k, v in prof["micro"].items()])
-    return (f"## Profile: quarter_car_pneumatic, {prof.get('stop', '?')} s simulated, cProfile\n\n"
-            f"Self time by layer (total {prof['total']:.2f} s under the profiler, set-up "
-            "included):\n\n" + layers + "\n\nTop functions by self time:\n\n" + top
+    return (f"## Profile: quarter_car_pneumatic, {prof.get('stop', '?')} s simulated, cProfile "
+            "of the stepping phase\n\n"
+            f"Self time by layer over the stepping phase (total {prof['total']:.2f} s under "
+            "the profiler, which inflates layers of many small Python calls):\n\n" + layers + "\n\nTop functions by self time:\n\n" + top
             + "\n\nMicro-timings without the profiler (timeit, best of 5):\n\n" + micro)
 
 
