@@ -19,11 +19,12 @@ EXAMPLES = ("quarter_car_passive", "quarter_car_lqr", "quarter_car_pneumatic",
             "half_car_passive", "half_car_lqr", "half_car_pneumatic")
 
 
-def _rounds(runners, repeats, budget):
+def _rounds(runners, repeats, budget, once=()):
     """Run every ``runner()`` once per round, up to ``repeats`` rounds within ``budget`` s.
 
-    Returns ``{name: [result, ...]}``; a runner that raises is recorded as its error
-    message and not run again.
+    Runners named in ``once`` run in the first round only. Returns
+    ``({name: [result, ...]}, {name: error})``; a runner that raises is recorded as its
+    error message and not run again.
     """
     out = {name: [] for name in runners}
     failed = {}
@@ -31,7 +32,7 @@ def _rounds(runners, repeats, budget):
     for k in range(repeats):
         round_start = time.perf_counter()
         for name, run in runners.items():
-            if name in failed:
+            if name in failed or (k and name in once):
                 continue
             try:
                 out[name].append(run())
@@ -93,7 +94,10 @@ def tools(stop, repeats, budget, out_dir):
         # only PATH: the shimmed FMUs need no environment (docs/interop.md)
         runners["ecos (ecospy 0.7.2)"] = lambda: run_process(
             external.ecos_cmd(ssp, stop, step), env={"PATH": "/usr/bin:/bin"})
-    runs, failed = _rounds(runners, repeats, budget)
+    # ours and the floor decide the 1.25x target: they get the repeats; the slower
+    # tools run once (their distance from us is far larger than the run-to-run noise)
+    runs, failed = _rounds(runners, repeats, budget,
+                           once={n for n in runners if n.startswith(("libcosim", "ecos"))})
     work = fmu_steps_per_second(ssp, step)
     rows = []
     for name, rs in runs.items():

@@ -130,10 +130,14 @@ def targets_section(ex_rows, tools_res):
             q = by[name]["process_wall"] / ours["process_wall"]
             lines.append(f"- ≥ {TARGET_TOOLS:g}× faster than {name}: {q:.2f}×: "
                          f"{verdict(q >= TARGET_TOOLS)}")
+    qcp = next((r for r in ex_rows if r.get("system") == "quarter_car_pneumatic"
+                and "process_wall" in r), None)
     if ours:
         rtf = ours["stop"] / ours["process_wall"]
+        also = (f" (section 1, {qcp['stop']:g} s instrumented: {qcp['stop'] / qcp['process_wall']:.2f}×)"
+                if qcp else "")
         lines.append(f"- Quarter-car pneumatic ≥ {TARGET_RTF:g}× faster than real time, whole "
-                     f"process: {rtf:.2f}×: {verdict(rtf >= TARGET_RTF)}")
+                     f"process: {rtf:.2f}× over {ours['stop']:g} s{also}: {verdict(rtf >= TARGET_RTF)}")
     return "\n".join(lines)
 
 

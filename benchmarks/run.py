@@ -21,7 +21,7 @@ from benchmarks.timing import ROOT, python_cmd, run_process
 
 SECTIONS = ("examples", "tools", "monolithic", "scaling", "profile")
 #: seconds each measurement may take (sum ≈ 250 s on the reference machine)
-BUDGETS = {"example": 12.0, "tools": 75.0, "monolithic": 10.0, "scaling": 40.0,
+BUDGETS = {"example": 12.0, "tools": 70.0, "monolithic": 10.0, "scaling": 40.0,
            "profile": 30.0}
 
 
@@ -52,18 +52,19 @@ def _check_fmus():
 
 
 def run(out, only=SECTIONS, repeats=3, stop=20.0, scaling_stop=2.0, ns=(1, 4, 16, 64),
-        profile_stop=1.0, scale=1.0):
+        profile_stop=1.0, scale=1.0, tools_stop=10.0):
     """Run the selected sections; return the results dict (also written to ``out``)."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     b = {k: v * scale for k, v in BUDGETS.items()}
     t0 = time.perf_counter()
     res = {"machine": machine(), "settings": {"repeats": repeats, "stop": stop,
+                                              "tools_stop": tools_stop,
                                               "scaling_stop": scaling_stop, "ns": list(ns)}}
     if "examples" in only:
         res["examples"] = measure.examples(stop, repeats, b["example"])
     if "tools" in only:
-        res["tools"] = measure.tools(stop, repeats, b["tools"], out)
+        res["tools"] = measure.tools(tools_stop, repeats, b["tools"], out)
     if "monolithic" in only:
         res["monolithic"] = measure.monolithic(stop, repeats, b["monolithic"])
     if "scaling" in only:
@@ -87,7 +88,9 @@ def main(argv=None):
     ap = argparse.ArgumentParser(prog="python -m benchmarks.run", description=__doc__.split("\n")[0])
     ap.add_argument("--out", default="out/bench", help="output directory (default out/bench)")
     ap.add_argument("--repeats", type=int, default=3, help="most runs per median (default 3)")
-    ap.add_argument("--stop", type=float, default=20.0, help="simulated time of sections 1-3, s")
+    ap.add_argument("--stop", type=float, default=20.0, help="simulated time of sections 1 and 3, s")
+    ap.add_argument("--tools-stop", type=float, default=10.0,
+                    help="simulated time of section 2 (four tools, whole processes), s")
     ap.add_argument("--scaling-stop", type=float, default=2.0, help="simulated time of section 4, s")
     ap.add_argument("--ns", default="1,4,16,64", help="numbers of cars of section 4")
     ap.add_argument("--only", default=",".join(SECTIONS),
@@ -107,7 +110,8 @@ def main(argv=None):
         print(f"benchmarks: --ns {args.ns!r}: expected integers like 1,4,16,64", file=sys.stderr)
         return 2
     _check_fmus()
-    res = run(args.out, only, args.repeats, args.stop, args.scaling_stop, ns, scale=args.budget_scale)
+    run(args.out, only, args.repeats, args.stop, args.scaling_stop, ns,
+        scale=args.budget_scale, tools_stop=args.tools_stop)
     print((Path(args.out) / "results.md").read_text())
     return 0
 

@@ -18,8 +18,10 @@ import time
 class StepClock:
     """An observer of the master that notes the time of the first and the last sample.
 
-    Both wall time (``perf_counter``) and this process's CPU time (``process_time``):
-    on a shared machine the CPU time is what the run itself cost.
+    Both wall time (``perf_counter``) and the CPU time of this thread (``thread_time``;
+    the master and the FMUs it calls all run on it): on a shared machine that CPU time
+    is what the run itself cost. Not the process's: numpy's OpenBLAS threads spin for a
+    while after a BLAS call at initialization and would be counted.
     """
 
     def __init__(self):
@@ -31,7 +33,7 @@ class StepClock:
         pass
 
     def observe(self, t, values):
-        now, cpu = time.perf_counter(), time.process_time()
+        now, cpu = time.perf_counter(), time.thread_time()
         if self.first is None:
             self.first, self.cpu_first = now, cpu
         self.last, self.cpu_last = now, cpu

@@ -85,6 +85,8 @@ def test_rounds_respect_repeats_budget_and_failures():
     assert failed == {"b": "tool missing"} and calls.count("bad") == 1
     out, _ = _rounds({"a": ok}, repeats=3, budget=0.0)  # over budget: one round only
     assert len(out["a"]) == 1
+    out, _ = _rounds({"a": ok, "c": ok}, repeats=3, budget=float("inf"), once={"c"})
+    assert len(out["a"]) == 3 and len(out["c"]) == 1
 
 
 def test_fmi_clock_sums_by_name():
@@ -114,7 +116,7 @@ def test_report_verdicts_follow_the_numbers():
     text = report.targets_section([], {"rows": rows})
     assert "1.50× whole process, 1.33× stepping only: **not met**" in text
     assert "libcosimpy 0.0.6): 10.00×: **met**" in text
-    assert "whole process: 6.67×: **not met**" in text
+    assert "whole process: 6.67× over 20 s: **not met**" in text
     assert "ecos" not in text  # a tool that did not run gets no verdict
     assert "failed: does not start" in report.tools_section({"ssp": "x.ssp", "rows": rows})
 
