@@ -27,19 +27,21 @@ def _rounds(runners, repeats, budget, once=()):
     error message and not run again.
     """
     out = {name: [] for name in runners}
-    failed = {}
+    failed, last = {}, {}
     t0 = time.perf_counter()
     for k in range(repeats):
-        round_start = time.perf_counter()
         for name, run in runners.items():
             if name in failed or (k and name in once):
                 continue
+            start = time.perf_counter()
             try:
                 out[name].append(run())
             except Exception as exc:  # a tool that cannot run is reported, not fatal
                 failed[name] = str(exc).splitlines()[0][:300]
-        spent, last = time.perf_counter() - t0, time.perf_counter() - round_start
-        if spent + last > budget:
+            last[name] = time.perf_counter() - start
+        # the next round costs what its runners took in this one
+        upcoming = sum(t for n, t in last.items() if n not in failed and n not in once)
+        if time.perf_counter() - t0 + upcoming > budget:
             break
     return out, failed
 

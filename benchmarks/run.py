@@ -21,8 +21,10 @@ from benchmarks.timing import ROOT, python_cmd, run_process
 
 SECTIONS = ("examples", "tools", "monolithic", "scaling", "profile")
 #: seconds each measurement may take (sum ≈ 250 s on the reference machine)
-BUDGETS = {"example": 12.0, "tools": 70.0, "monolithic": 10.0, "scaling": 40.0,
+BUDGETS = {"example": 12.0, "tools": 80.0, "monolithic": 10.0, "scaling": 40.0,
            "profile": 30.0}
+#: past this many seconds, the remaining sections take one run each (5-minute limit)
+LATE = 190.0
 
 
 def machine():
@@ -61,14 +63,17 @@ def run(out, only=SECTIONS, repeats=3, stop=20.0, scaling_stop=2.0, ns=(1, 4, 16
     res = {"machine": machine(), "settings": {"repeats": repeats, "stop": stop,
                                               "tools_stop": tools_stop,
                                               "scaling_stop": scaling_stop, "ns": list(ns)}}
+
+    def reps():
+        return repeats if time.perf_counter() - t0 < LATE * scale else 1
     if "examples" in only:
-        res["examples"] = measure.examples(stop, repeats, b["example"])
+        res["examples"] = measure.examples(stop, reps(), b["example"])
     if "tools" in only:
-        res["tools"] = measure.tools(tools_stop, repeats, b["tools"], out)
+        res["tools"] = measure.tools(tools_stop, reps(), b["tools"], out)
     if "monolithic" in only:
-        res["monolithic"] = measure.monolithic(stop, repeats, b["monolithic"])
+        res["monolithic"] = measure.monolithic(stop, reps(), b["monolithic"])
     if "scaling" in only:
-        res["scaling"] = measure.scaling(ns, scaling_stop, repeats, b["scaling"], out)
+        res["scaling"] = measure.scaling(ns, scaling_stop, reps(), b["scaling"], out)
     if "profile" in only:
         try:
             _, _, prof = run_process(python_cmd(
