@@ -23,15 +23,16 @@ def _rounds(runners, repeats, budget, once=()):
     """Run every ``runner()`` once per round, up to ``repeats`` rounds within ``budget`` s.
 
     Runners named in ``once`` run in the first round only. Returns
-    ``({name: [result, ...]}, {name: error})``; a runner that raises is recorded as its
-    error message and not run again.
+    ``({name: [result, ...]}, {name: error})``. A runner that raises is recorded with its
+    error message; it is not run again unless it had succeeded before (a run that
+    crashes now and then should not cost the median its other runs).
     """
     out = {name: [] for name in runners}
     failed, last = {}, {}
     t0 = time.perf_counter()
     for k in range(repeats):
         for name, run in runners.items():
-            if name in failed or (k and name in once):
+            if (name in failed and not out[name]) or (k and name in once):
                 continue
             start = time.perf_counter()
             try:
@@ -40,7 +41,8 @@ def _rounds(runners, repeats, budget, once=()):
                 failed[name] = str(exc).splitlines()[0][:300]
             last[name] = time.perf_counter() - start
         # the next round costs what its runners took in this one
-        upcoming = sum(t for n, t in last.items() if n not in failed and n not in once)
+        upcoming = sum(t for n, t in last.items()
+                       if (out[n] or n not in failed) and n not in once)
         if time.perf_counter() - t0 + upcoming > budget:
             break
     return out, failed
@@ -53,7 +55,7 @@ def examples(stop, repeats, budget):
         ssd = ROOT / "examples" / f"{name}.ssd"
         cmd = python_cmd("benchmarks.worker", "master", ssd, "--stop", stop, "--instrument")
         runs, failed = _rounds({name: lambda cmd=cmd: run_process(cmd)}, repeats, budget)
-        if failed:
+        if not runs[name]:
             rows.append({"system": name, "error": failed[name]})
             continue
         walls = [w for w, _, _ in runs[name]]

@@ -48,6 +48,13 @@ def examples_section(rows):
                      "master share", "µs / step", "FMI calls / step"), body))
 
 
+def _failures(rows, key):
+    """Footnotes for rows that have a median but also a failed run."""
+    notes = [f"- {r[key]}: a run failed: `{r['error']}`" for r in rows
+             if r.get("error") and r.get("process_wall")]
+    return ("\n\n" + "\n".join(notes)) if notes else ""
+
+
 def tools_section(res, minimal_key="minimal fmpy loop", ours="our master (cosim.simulate)"):
     rows = res["rows"]
     by = {r["tool"]: r for r in rows if r.get("process_wall")}
@@ -72,7 +79,8 @@ def tools_section(res, minimal_key="minimal fmpy loop", ours="our master (cosim.
             "hints and steps every unit at the base step); µs / FMU step = loop time (else "
             "wall) per FMU step.\n\n"
             + table(("tool", "n", "wall s", "CPU s", "loop s", "RTF (process)",
-                     "wall / ours", "FMU steps / s", "µs / FMU step"), body))
+                     "wall / ours", "FMU steps / s", "µs / FMU step"), body)
+            + _failures(rows, "tool"))
 
 
 def monolithic_section(rows, cosim_wall=None, cosim_stepping=None):

@@ -87,6 +87,15 @@ def test_rounds_respect_repeats_budget_and_failures():
     assert len(out["a"]) == 1
     out, _ = _rounds({"a": ok, "c": ok}, repeats=3, budget=float("inf"), once={"c"})
     assert len(out["a"]) == 3 and len(out["c"]) == 1
+    flaky = iter([1, RuntimeError("crash"), 3])
+
+    def sometimes():
+        x = next(flaky)
+        if isinstance(x, Exception):
+            raise x
+        return x
+    out, failed = _rounds({"f": sometimes}, repeats=3, budget=float("inf"))
+    assert out["f"] == [1, 3] and failed == {"f": "crash"}  # kept going after the crash
 
 
 def test_fmi_clock_sums_by_name():
@@ -118,7 +127,10 @@ def test_report_verdicts_follow_the_numbers():
     assert "libcosimpy 0.0.6): 10.00×: **met**" in text
     assert "whole process: 6.67× over 20 s: **not met**" in text
     assert "ecos" not in text  # a tool that did not run gets no verdict
-    assert "failed: does not start" in report.tools_section({"ssp": "x.ssp", "rows": rows})
+    rows[0]["error"] = "corrupted heap"
+    section = report.tools_section({"ssp": "x.ssp", "rows": rows})
+    assert "failed: does not start" in section
+    assert "- our master (cosim.simulate): a run failed: `corrupted heap`" in section
 
 
 def test_bad_section_is_one_line_error(capsys):
