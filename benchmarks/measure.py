@@ -86,22 +86,26 @@ def tools(stop, repeats, budget, out_dir):
     ssp = external.export(ROOT / "examples" / "quarter_car_pneumatic.ssd", out_dir / "interop")
     ssd = ssp.with_suffix("") / "SystemStructure.ssd"
     step = external.osp_base_step(ssd.read_text(encoding="utf-8")) or 1e-3
-    runners = {
+    pair = {
         "our master (cosim.simulate)": lambda: run_process(
             python_cmd("benchmarks.worker", "master", ssp, "--stop", stop)),
         "minimal fmpy loop": lambda: run_process(
             python_cmd("benchmarks.minimal_loop", ssp, "--stop", stop)),
+    }
+    others = {
         "libcosim (libcosimpy 0.0.6)": lambda: run_process(
             python_cmd("benchmarks.worker", "libcosim", ssd, "--stop", stop)),
     }
     if external.ecos_executable() is not None:
         # only PATH: the shimmed FMUs need no environment (docs/interop.md)
-        runners["ecos (ecospy 0.7.2)"] = lambda: run_process(
+        others["ecos (ecospy 0.7.2)"] = lambda: run_process(
             external.ecos_cmd(ssp, stop, step), env={"PATH": "/usr/bin:/bin"})
-    # ours and the floor decide the 1.25x target: they get the repeats; the slower
-    # tools run once (their distance from us is far larger than the run-to-run noise)
-    runs, failed = _rounds(runners, repeats, budget,
-                           once={n for n in runners if n.startswith(("libcosim", "ecos"))})
+    # ours and the floor decide the 1.25x target: interleaved rounds, the repeats go to
+    # them; the other tools run once (their distance from us is far beyond the noise)
+    runs, failed = _rounds(pair, repeats, budget)
+    more, more_failed = _rounds(others, 1, float("inf"))
+    runs.update(more)
+    failed.update(more_failed)
     work = fmu_steps_per_second(ssp, step)
     rows = []
     for name, rs in runs.items():
@@ -161,7 +165,8 @@ def scaling(ns, stop, repeats, budget, out_dir, base="quarter_car_passive"):
     ssds = {n: write_scaled(ROOT / "examples" / f"{base}.ssd", n, out_dir / "scaling") for n in ns}
     runners = {n: (lambda ssd=ssd: run_process(
         python_cmd("benchmarks.worker", "master", ssd, "--stop", stop))) for n, ssd in ssds.items()}
-    runs, failed = _rounds(runners, repeats, budget)
+    # the largest N is one long run (its noise averages out inside it): once
+    runs, failed = _rounds(runners, repeats, budget, once={max(ns)})
     rows = []
     for n in ns:
         if not runs[n]:
@@ -180,5 +185,13 @@ def scaling(ns, stop, repeats, budget, out_dir, base="quarter_car_passive"):
         ref = median(r["per_car_step"] for r in good)
         for r in good:
             r["vs_median"] = r["per_car_step"] / ref - 1.0
-    return {"base": base, "rows": rows,
+    fit = None
+    if len(good) >= 2:  # CPU per base step = a + b N: a fixed per step, b per car
+        import numpy as np
+
+        n_arr = np.array([r["N"] for r in good], dtype=float)
+        per_step = np.array([r["stepping_cpu"] / r["steps"] for r in good])
+        b, a = np.polyfit(n_arr, per_step, 1)
+        fit = {"fixed_per_step": float(a), "per_car_step": float(b)}
+    return {"base": base, "rows": rows, "fit": fit,
             "within_25": bool(good) and all(abs(r["vs_median"]) <= 0.25 for r in good)}

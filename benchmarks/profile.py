@@ -110,8 +110,7 @@ def micro():
     ad, bd, x, u = Ad.tolist(), Bd.tolist(), [0.0] * 4, [1.0, 2.0]
     car = QuarterCar(instance_name="car")
     car._sync()
-    vrs = [car._tables()[0]["Real"] and vr for vr, v in enumerate(car.VARIABLES)
-           if v.causality == "output"]
+    vrs = [vr for vr, v in enumerate(car.VARIABLES) if v.causality == "output"]
     ins = [vr for vr, v in enumerate(car.VARIABLES) if v.causality == "input"]
     act = Actuator(PneumaticParams())
     out = {

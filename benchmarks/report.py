@@ -109,6 +109,10 @@ def scaling_section(res):
                      _us(r["per_car_step"]), _us(r["per_car_step_wall"]),
                      f"{100 * r['vs_median']:+.0f} %"))
     verdict = "yes" if res["within_25"] else "no"
+    fit = res.get("fit")
+    fit_text = (f" Least squares over N, CPU per base step = a + b·N: a = {_us(fit['fixed_per_step'])} µs "
+                f"fixed (the clock loop, sampling, recording), b = {_us(fit['per_car_step'])} µs per car."
+                if fit else "")
     return (f"## 4. Scaling: N independent `{res['base']}` cars in one system, "
             f"{res['rows'][0].get('stop', '?')} s simulated\n\n"
             "Cost per car per base step = the worker's CPU time over the stepping phase / "
@@ -116,7 +120,7 @@ def scaling_section(res):
             "CPU cost against its median over N.\n\n"
             + table(("N", "n", "stepping wall s", "stepping CPU s", "CPU µs / car / step",
                      "wall µs / car / step", "vs median over N"), body)
-            + f"\n\nWithin ±25 % across N: **{verdict}**.")
+            + f"\n\nWithin ±25 % across N: **{verdict}**.{fit_text}")
 
 
 def targets_section(ex_rows, tools_res):
