@@ -138,20 +138,30 @@ def fmu_steps_per_second(ssp, osp_base):
 
 
 def monolithic(stop, repeats, budget):
-    """Item 3: the same closed loop as one scipy ODE, and the models stepped without FMI."""
+    """Item 3: the same closed loop as one scipy ODE, and the models stepped without FMI.
+
+    The co-simulation of the same system runs in the same rounds (uninstrumented), so
+    the price of co-simulation is a ratio of runs made side by side.
+    """
+    ssd = ROOT / "examples" / "quarter_car_pneumatic.ssd"
     runners = {mode: (lambda mode=mode: run_process(
         python_cmd("benchmarks.monolithic", "--stop", stop, "--mode", mode)))
         for mode in ("ode", "stepped")}
+    runners["cosim"] = lambda: run_process(python_cmd("benchmarks.worker", "master", ssd,
+                                                      "--stop", stop))
     runs, failed = _rounds(runners, repeats, budget)
+    cosim_runs = [j for _, _, j in runs.pop("cosim")]
+    cosim = median(j["stepping"] for j in cosim_runs) if cosim_runs else None
     rows = []
     for mode, rs in runs.items():
         if not rs:
             rows.append({"mode": mode, "error": failed.get(mode)})
             continue
+        run = median(j["run"] for _, _, j in rs)
         rows.append({"mode": mode, "n": len(rs), "stop": stop,
-                     "process_wall": median(w for w, _, _ in rs),
-                     "run": median(j["run"] for _, _, j in rs),
-                     "nfev": rs[0][2].get("nfev")})
+                     "process_wall": median(w for w, _, _ in rs), "run": run,
+                     "nfev": rs[0][2].get("nfev"), "cosim_stepping": cosim,
+                     "price": cosim / run if cosim else None})
     return rows
 
 

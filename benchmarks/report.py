@@ -83,7 +83,7 @@ def tools_section(res, minimal_key="minimal fmpy loop", ours="our master (cosim.
             + _failures(rows, "tool"))
 
 
-def monolithic_section(rows, cosim_wall=None, cosim_stepping=None):
+def monolithic_section(rows):
     body = []
     for r in rows:
         if "error" in r:
@@ -91,11 +91,12 @@ def monolithic_section(rows, cosim_wall=None, cosim_stepping=None):
             continue
         label = {"ode": "one ODE, scipy solve_ivp (LSODA)",
                  "stepped": "models stepped at the co-sim steps, no FMI"}[r["mode"]]
-        price = cosim_stepping / r["run"] if cosim_stepping else None
-        body.append((label, r["n"], _s(r["process_wall"]), _s(r["run"]), _s(price)))
+        body.append((label, r["n"], _s(r["process_wall"]), _s(r["run"]), _s(r.get("price"))))
+    cosim = next((r.get("cosim_stepping") for r in rows if r.get("cosim_stepping")), None)
     return ("## 3. Monolithic model of the same physics (no FMI), same simulated time\n\n"
-            "Price = our master's stepping time (section 1, quarter_car_pneumatic) / this "
-            "run's time.\n\n"
+            "Price = the co-simulation's stepping time (our master on "
+            f"quarter_car_pneumatic, run in the same rounds: {_s(cosim)} s) / this run's "
+            "time.\n\n"
             + table(("variant", "n", "wall s", "run s", "price of co-simulation ×"), body))
 
 
@@ -110,8 +111,10 @@ def scaling_section(res):
                      f"{100 * r['vs_median']:+.0f} %"))
     verdict = "yes" if res["within_25"] else "no"
     fit = res.get("fit")
-    fit_text = (f" Least squares over N, CPU per base step = a + b·N: a = {_us(fit['fixed_per_step'])} µs "
-                f"fixed (the clock loop, sampling, recording), b = {_us(fit['per_car_step'])} µs per car."
+    fit_text = (f" Least squares over N, CPU per base step = a + b·N: b = {_us(fit['per_car_step'])} µs "
+                f"per car, a = {_us(fit['fixed_per_step'])} µs per step for what does not grow "
+                "with N (clock loop, sampling); an a of the order of the run-to-run noise "
+                "(± 10 µs per car × N) may come out negative."
                 if fit else "")
     return (f"## 4. Scaling: N independent `{res['base']}` cars in one system, "
             f"{res['rows'][0].get('stop', '?')} s simulated\n\n"
@@ -184,10 +187,7 @@ def render(results):
     if "tools" in results:
         parts.append(tools_section(results["tools"]))
     if "monolithic" in results:
-        qcp = next((r for r in results.get("examples", [])
-                    if r["system"] == "quarter_car_pneumatic" and "stepping" in r), None)
-        parts.append(monolithic_section(results["monolithic"], None,
-                                        qcp["stepping"] if qcp else None))
+        parts.append(monolithic_section(results["monolithic"]))
     if "scaling" in results:
         parts.append(scaling_section(results["scaling"]))
     if "tools" in results:
