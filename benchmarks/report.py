@@ -42,7 +42,7 @@ def examples_section(rows):
     return (f"## 1. Example systems, {stop} s simulated, our master (instrumented)\n\n"
             "Wall = whole process (start-up, FMU loading, run); stepping = first to last "
             "communication point. Master share = stepping time outside FMI calls "
-            "(timing slaves; the wrappers' own cost, a few 0.1 µs per call, counts as master).\n\n"
+            "(timing slaves; their wrappers, about 1 µs per call, count as master: an upper bound).\n\n"
             + table(("system", "n", "wall s", "RTF (process)", "stepping s", "stepping CPU s",
                      "RTF (stepping)",
                      "master share", "µs / step", "FMI calls / step"), body))
