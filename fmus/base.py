@@ -15,7 +15,8 @@ A unit implements three hooks:
 - ``advance(t, h)``: advance the state over ``[t, t + h]`` with the inputs held.
 
 Outputs are recomputed lazily, on the first get after a set or a step, so a feedthrough
-output always reflects the inputs set last. The whole instance (model objects included)
+output always reflects the inputs set last; ``do_step`` does not compute them first unless
+the unit sets ``OUTPUTS_BEFORE_STEP`` (its ``advance`` reads what ``compute_outputs`` sets). The whole instance (model objects included)
 is the FMU state: ``copy.deepcopy`` saves and restores it, ``pickle`` serializes it.
 """
 from __future__ import annotations
@@ -189,6 +190,10 @@ class UnitSlave(Fmi2Slave):
     VARIABLES: ClassVar[tuple[Variable, ...]] = ()
     DESCRIPTION: ClassVar[str] = ""
     DEFAULT_EXPERIMENT: ClassVar[tuple[float, float, float]] = (0.0, 10.0, 1e-3)
+    #: ``advance()`` uses what ``compute_outputs()`` sets, so pending outputs are
+    #: computed before a step. Off by default: the master sets inputs after reading
+    #: outputs every step, and recomputing outputs nobody reads cost ~10 µs a step.
+    OUTPUTS_BEFORE_STEP: ClassVar[bool] = False
 
     def __init_subclass__(cls, **kwargs):
         super().__init_subclass__(**kwargs)
@@ -303,7 +308,12 @@ class UnitSlave(Fmi2Slave):
 
     def do_step(self, current_time, step_size):
         try:
-            self._sync()
+            if not self._built:
+                self.build()
+                self._built, self._dirty = True, True
+            if self._dirty and self.OUTPUTS_BEFORE_STEP:
+                self.compute_outputs()
+                self._dirty = False
             self.advance(current_time, step_size)
         except ValueError as e:   # the models' one-line errors (bad input, parameter)
             self.log(f"{self.instance_name}: {e}", Fmi2Status.error)
@@ -348,14 +358,15 @@ class LinearSlave(UnitSlave):
         self.unit = self.make_unit()
 
     def _u(self):
-        return np.array([getattr(self, n) for n in self.INPUTS], dtype=float)
+        # plain floats: the unit's float path costs half its numpy one (models/linear.py)
+        return [getattr(self, n) for n in self.INPUTS]
 
     def compute_outputs(self):
-        for name, y in zip(self.OUTPUTS, self.unit.output(self._u())):
-            setattr(self, name, float(y))
+        for name, y in zip(self.OUTPUTS, self.unit.output_values(self._u())):
+            setattr(self, name, y)
 
     def advance(self, t, h):
-        self.unit.step(self._u(), h)
+        self.unit.step_values(self._u(), h)
 
 
 def feedthrough(D, inputs, outputs):

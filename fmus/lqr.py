@@ -4,8 +4,6 @@ K is computed once, when initialization ends, from the vehicle parameters and th
 weights of index (4) or (8); it is exposed as calculated parameters. The demand is
 algebraic in the measured states (direct feedthrough).
 """
-import numpy as np
-
 from models import half_car, quarter_car
 from models.lqr import LqrError, lqr
 from fmus.base import (UnitError, UnitSlave, calculated_parameter, input_, output,
@@ -58,10 +56,13 @@ class LqrQuarterCar(UnitSlave):
         self.gain = _solve(self, A, B, Q, R, N)[0]
         for i, k in enumerate(self.gain):
             setattr(self, f"K{i + 1}", float(k))
+        # plain floats: -K x on 4 scalars costs 0.4 µs, as numpy 6.5 µs (every step)
+        self._k = tuple(float(k) for k in self.gain)
 
     def compute_outputs(self):
-        x = np.array([getattr(self, n) for n in _QC_IN])
-        self.F_des = float(-self.gain @ x)
+        k1, k2, k3, k4 = self._k
+        self.F_des = -(k1 * self.defl + k2 * self.v_s + k3 * self.defl_tyre
+                       + k4 * self.v_u)
 
 
 class LqrHalfCar(UnitSlave):
@@ -97,7 +98,11 @@ class LqrHalfCar(UnitSlave):
         for row, side in enumerate("rl"):
             for i, k in enumerate(self.gain[row]):
                 setattr(self, f"K_{side}_{i + 1}", float(k))
+        self._k = tuple(tuple(float(k) for k in row) for row in self.gain)
 
     def compute_outputs(self):
-        x = np.array([getattr(self, n) for n in _HC_IN])
-        self.F_r_des, self.F_l_des = (float(f) for f in -self.gain @ x)
+        # plain floats, as in LqrQuarterCar: numpy on four scalars costs ~15x more
+        x = (self.alpha_u, self.omega_u, self.alpha_s, self.omega_s)
+        (a1, a2, a3, a4), (b1, b2, b3, b4) = self._k
+        self.F_r_des = -(a1 * x[0] + a2 * x[1] + a3 * x[2] + a4 * x[3])
+        self.F_l_des = -(b1 * x[0] + b2 * x[1] + b3 * x[2] + b4 * x[3])

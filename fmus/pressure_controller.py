@@ -20,6 +20,8 @@ _IN = ("F_des", "p", "defl", "defl_rate", "p_supply")
 class PressureController(UnitSlave):
     """FMU ``PressureController``: v_reg, p_des from F_des and the measured chamber."""
 
+    #: advance() moves the dp_des/dt filter on from the p_des that compute_outputs() sets
+    OUTPUTS_BEFORE_STEP = True
     DESCRIPTION = ("Pressure control law of Bhandari & Subramanian 2010, eqs 20-23: "
                    "desired chamber pressure from the force demand, regulator voltage "
                    "from the inverted chamber model; uses the actuator's parameters")

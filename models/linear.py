@@ -4,6 +4,8 @@ A linear co-simulation unit holds its inputs over a communication step, so the s
 integrated exactly by the matrix exponential of the augmented system. ``expm`` runs once
 per step size; afterwards a step is two small matrix-vector products.
 """
+from operator import mul
+
 import numpy as np
 import scipy.linalg
 
@@ -43,7 +45,11 @@ def zoh(A, B, h):
 class LinearUnit:
     """A linear system ``ẋ = A x + B u``, ``y = C x + D u`` stepped exactly.
 
-    State is in plain attributes (numpy arrays and a dict), so ``copy.deepcopy`` saves
+    The per-step work is done on plain Python floats (:meth:`step_values`,
+    :meth:`output_values`): for the project's units (4 states, 2-3 inputs, 8 outputs)
+    that is about half the cost of numpy's small matrix products and of the array
+    conversions around them, and ``C``, ``D`` are mostly zeros, which the float path
+    skips. State is in plain attributes (a list and dicts), so ``copy.deepcopy`` saves
     and restores it whole.
 
     Parameters
@@ -56,7 +62,7 @@ class LinearUnit:
     Attributes
     ----------
     x : ndarray, shape (n,)
-        Current state.
+        Current state (a copy; assigning it sets the state).
     """
 
     def __init__(self, A, B, C, D, x0=None):
@@ -66,7 +72,50 @@ class LinearUnit:
         self.C = np.asarray(C, dtype=float).reshape(-1, n)
         self.D = np.asarray(D, dtype=float).reshape(self.C.shape[0], self.B.shape[1])
         self.x = np.zeros(n) if x0 is None else np.array(x0, dtype=float).reshape(n)
+        # y_i = sum of c·x_j over the nonzero C entries + sum of d·u_k over D's
+        self._rows = tuple((tuple((j, float(c)) for j, c in enumerate(cr) if c != 0.0),
+                            tuple((k, float(d)) for k, d in enumerate(dr) if d != 0.0))
+                           for cr, dr in zip(self.C, self.D))
         self._cache = {}
+
+    @property
+    def x(self):
+        return np.array(self._x)
+
+    @x.setter
+    def x(self, value):
+        self._x = [float(v) for v in np.asarray(value, dtype=float).reshape(-1)]
+
+    def _discrete(self, h):
+        """The rows of ``[Ad Bd]`` of step h as tuples of floats (expm once per h)."""
+        try:
+            return self._cache[h]
+        except KeyError:
+            if len(self._cache) >= _CACHE_MAX:
+                self._cache.clear()
+            Ad, Bd = zoh(self.A, self.B, h)
+            # row i of [Ad Bd], to multiply with [x u] in one pass
+            rows = tuple(tuple(float(a) for a in r) for r in np.hstack([Ad, Bd]))
+            self._cache[h] = rows
+            return rows
+
+    def step_values(self, u, h):
+        """Advance the state by ``h`` s with the input ``u`` (floats, length m) held."""
+        xu = self._x + list(u)
+        # map(mul, ...) runs in C: no Python frame per product, unlike a generator
+        self._x = [sum(map(mul, r, xu)) for r in self._discrete(h)]
+
+    def output_values(self, u):
+        """Outputs ``y = C x + D u`` at the current state, as a list of floats."""
+        x, y = self._x, []
+        for cr, dr in self._rows:
+            acc = 0.0
+            for j, c in cr:
+                acc += c * x[j]
+            for k, d in dr:
+                acc += d * u[k]
+            y.append(acc)
+        return y
 
     def step(self, u, h):
         """Advance the state by ``h`` seconds with the input ``u`` held.
@@ -83,13 +132,7 @@ class LinearUnit:
         ndarray
             The new state (also stored in ``x``).
         """
-        try:
-            Ad, Bd = self._cache[h]
-        except KeyError:
-            if len(self._cache) >= _CACHE_MAX:
-                self._cache.clear()
-            Ad, Bd = self._cache[h] = zoh(self.A, self.B, h)
-        self.x = Ad @ self.x + Bd @ np.asarray(u, dtype=float)
+        self.step_values([float(v) for v in np.asarray(u, dtype=float).reshape(-1)], h)
         return self.x
 
     def output(self, u):
@@ -104,4 +147,5 @@ class LinearUnit:
         -------
         ndarray, shape (p,)
         """
-        return self.C @ self.x + self.D @ np.asarray(u, dtype=float)
+        return np.array(self.output_values(
+            [float(v) for v in np.asarray(u, dtype=float).reshape(-1)]))

@@ -193,7 +193,7 @@ def pressure_rate(p, pb, Tb, m_dot, V, V_dot):
     return (g * p.R * Tb * m_dot - g * pb * V_dot) / V
 
 
-def chamber_mass_flow(p, AP, pb, p_supply):
+def chamber_mass_flow(p, AP, pb, p_supply, Tb=None):
     """Signed mass flow into the chamber through the regulator opening, kg/s.
 
     Filling (``AP > 0``): upstream the supply at ``(p_supply, T0)``, downstream the
@@ -207,11 +207,14 @@ def chamber_mass_flow(p, AP, pb, p_supply):
         Signed opening, m² (eq 12).
     pb, p_supply : float
         Chamber and supply pressure, Pa (absolute).
+    Tb : float, optional
+        ``chamber_temperature(p, pb, p_supply)`` if the caller has it already, K.
     """
     if AP > 0.0:
         return orifice_mass_flow(p, AP, p_supply, p.T0, pb)
     if AP < 0.0:
-        Tb = chamber_temperature(p, pb, p_supply)
+        if Tb is None:
+            Tb = chamber_temperature(p, pb, p_supply)
         return -orifice_mass_flow(p, -AP, pb, Tb, p.p_atm)
     return 0.0
 
@@ -315,8 +318,9 @@ class Actuator:
         h_now = height + defl_rate * s
         if not h_now > 0.0:
             chamber_volume(par, h_now - par.h0)  # raises the one-line error
-        m = chamber_mass_flow(par, regulator_area(par, v_reg, pb), pb, p_supply)
+        # one temperature per evaluation: eq (18) and the venting flow both need it
         Tb = chamber_temperature(par, pb, p_supply)
+        m = chamber_mass_flow(par, regulator_area(par, v_reg, pb), pb, p_supply, Tb)
         return pressure_rate(par, pb, Tb, m, par.Ab * h_now, par.Ab * defl_rate), m
 
     def step(self, v_reg, defl, defl_rate, p_supply, h):

@@ -22,6 +22,7 @@ Kinds (``RoadParams.kind``):
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -182,8 +183,12 @@ class Road:
         return _out(self.zv(t)[1], t)
 
     def zv(self, t):
-        """Both zr (m) and żr (m/s) at time t (s), as arrays of the shape of t."""
+        """Both zr (m) and żr (m/s) at time t (s): floats for a Python float t of the
+        kinds none/impulse/step/pulse/bump (the FMU's per-step call), else arrays of
+        the shape of t."""
         p = self.params
+        if isinstance(t, float) and p.kind in _SCALAR_KINDS:
+            return _scalar_zv(p, t)
         t = np.asarray(t, dtype=float)
         if p.kind == "none":
             return np.zeros_like(t), np.zeros_like(t)
@@ -225,6 +230,40 @@ class Road:
         # Fading in keeps zr and żr continuous at t0 (h(0) is not zero).
         w, dw = smooth_step(t, p.t0, p.fade)
         return w * h, dw * h + w * p.speed * dh
+
+
+_SCALAR_KINDS = frozenset({"none", "impulse", "step", "pulse", "bump"})
+
+
+def _bump1(t, amplitude, t0, duration):
+    """:func:`half_cosine_bump` at one float time, with ``math`` (~1 µs against ~10)."""
+    if not t0 <= t <= t0 + duration:
+        return 0.0, 0.0
+    w = 2.0 * math.pi / duration
+    arg = w * (t - t0)
+    return 0.5 * amplitude * (1.0 - math.cos(arg)), 0.5 * amplitude * w * math.sin(arg)
+
+
+def _step1(t, t0, ramp):
+    """:func:`smooth_step` at one float time."""
+    if ramp <= 0.0:
+        return (1.0 if t >= t0 else 0.0), 0.0
+    u = min(max((t - t0) / ramp, 0.0), 1.0)
+    rate = 0.5 * math.pi / ramp * math.sin(math.pi * u) if 0.0 < u < 1.0 else 0.0
+    return 0.5 * (1.0 - math.cos(math.pi * u)), rate
+
+
+def _scalar_zv(p, t):
+    """``Road.zv`` of the event kinds at one float time, as two floats."""
+    if p.kind == "none":
+        return 0.0, 0.0
+    if p.kind in ("impulse", "bump"):
+        return _bump1(t, p.amplitude, p.t0, p.width if p.kind == "impulse" else p.duration)
+    s1, ds1 = _step1(t, p.t0, p.ramp)
+    if p.kind == "step":
+        return p.amplitude * s1, p.amplitude * ds1
+    s2, ds2 = _step1(t, p.t0 + p.duration, p.ramp)
+    return p.amplitude * (s1 - s2), p.amplitude * (ds1 - ds2)
 
 
 def _out(a, t):

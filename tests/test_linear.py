@@ -85,3 +85,22 @@ def test_state_is_deep_copyable():
     again = [unit.step(u, 1e-3).copy() for _ in range(5)]
     np.testing.assert_array_equal(first, again)
     assert np.abs(first[-1]).max() > 0
+
+
+def test_float_path_equals_matrix_products():
+    """step_values/output_values (plain floats) against numpy's Ad x + Bd u, C x + D u."""
+    rng = np.random.default_rng(3)
+    A, B = rng.normal(size=(4, 4)), rng.normal(size=(4, 2))
+    C, D = rng.normal(size=(8, 4)), np.zeros((8, 2))
+    C[0, 1:] = 0.0
+    D[2] = rng.normal(size=2)
+    unit = LinearUnit(A, B, C, D, x0=rng.normal(size=4))
+    Ad, Bd = zoh(A, B, 1e-3)
+    x = unit.x
+    for _ in range(20):
+        u = rng.normal(size=2)
+        np.testing.assert_allclose(unit.output_values(list(u)), C @ x + D @ u,
+                                   rtol=1e-13, atol=1e-13)
+        unit.step_values(list(u), 1e-3)
+        x = Ad @ x + Bd @ u
+        np.testing.assert_allclose(unit.x, x, rtol=1e-13, atol=1e-13)

@@ -147,3 +147,19 @@ def test_none_is_flat_and_kinds_listed():
 def test_bad_parameters_name_the_field(params, field):
     with pytest.raises(ValueError, match=field):
         Road(params)
+
+
+@pytest.mark.parametrize("kind, extra", [("bump", {}), ("impulse", dict(width=0.02)),
+                                         ("step", dict(ramp=0.05)), ("step", dict(ramp=0.0)),
+                                         ("pulse", dict(ramp=0.03, duration=0.2)),
+                                         ("none", {})])
+def test_scalar_time_path_equals_the_array_path(kind, extra):
+    """The FMU calls zv at one float time (math path); it must agree with numpy's."""
+    road = Road(RoadParams(kind=kind, **extra))
+    t = np.concatenate([np.linspace(0.0, 1.2, 1201), [0.5, 0.52, 0.55, 0.7, 0.75]])
+    z, v = road.zv(t)
+    scalar = [road.zv(float(ti)) for ti in t]
+    assert all(type(a) is float and type(b) is float for a, b in scalar)
+    np.testing.assert_allclose([a for a, _ in scalar], z, rtol=1e-14, atol=1e-17)
+    np.testing.assert_allclose([b for _, b in scalar], v, rtol=1e-14, atol=1e-15)
+    assert road.z(0.6) == pytest.approx(float(road.z(np.array([0.6]))[0]), rel=1e-14)
