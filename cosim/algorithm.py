@@ -27,7 +27,7 @@ import numpy as np
 
 from . import graph as graphmod
 from .errors import SimulationError, SystemDescriptionError
-from .slave import DTYPES
+from .slave import DTYPES, WARNING as _WARNING
 
 ALGORITHMS = ("gauss-seidel", "jacobi")
 
@@ -41,7 +41,7 @@ class _Set:
         self.slave, self.component, self.parts = slave, component, parts
 
     def run(self, y):
-        for batch, src, fac, off, tmp in self.parts:
+        for batch, src, fac, off, tmp, fn, args in self.parts:
             if tmp is None:  # Real without transformation: straight into the batch
                 np.take(y, src, out=batch.values)
             else:
@@ -55,7 +55,12 @@ class _Set:
                 else:
                     np.rint(tmp, out=tmp)
                     batch.values[:] = tmp
-            self.slave.set(batch)
+            if fn is None:
+                self.slave.set(batch)
+            else:  # the raw FMI call: one Python call level less per exchange
+                status = fn(*args)
+                if status > _WARNING:
+                    batch.check(status, f"fmi2Set{batch.type}")
 
 
 class _Get:
@@ -67,8 +72,13 @@ class _Get:
         self.slave, self.component, self.parts = slave, component, parts
 
     def run(self, y):
-        for batch, dst in self.parts:
-            self.slave.get(batch)
+        for batch, dst, fn, args in self.parts:
+            if fn is None:
+                self.slave.get(batch)
+            else:  # the raw FMI call: one Python call level less per exchange
+                status = fn(*args)
+                if status > _WARNING:
+                    batch.check(status, f"fmi2Get{batch.type}")
             if dst is not None:  # non-Real: the batch has its own integer buffer
                 y[dst] = batch.values
 
@@ -188,9 +198,11 @@ class FixedStepAlgorithm:
             if op.kind == "get":
                 idx = [self.slot[(op.component, v)] for v in names]
                 if type_ == "Real":
-                    parts.append((slave.batch(type_, vrs, out=self.y[idx[0]:idx[-1] + 1]), None))
+                    b = slave.batch(type_, vrs, out=self.y[idx[0]:idx[-1] + 1])
+                    parts.append((b, None) + _raw(b, 0))
                 else:
-                    parts.append((slave.batch(type_, vrs), np.array(idx, dtype=np.intp)))
+                    b = slave.batch(type_, vrs)
+                    parts.append((b, np.array(idx, dtype=np.intp)) + _raw(b, 0))
             else:
                 conns = [self._source[(op.component, v)] for v in names]
                 src = np.array([self.slot[c.start] for c in conns], dtype=np.intp)
@@ -198,7 +210,8 @@ class FixedStepAlgorithm:
                 off = np.array([c.offset for c in conns])
                 plain = type_ == "Real" and np.all(fac == 1.0) and np.all(off == 0.0)
                 tmp = None if plain else np.zeros(len(names))
-                parts.append((slave.batch(type_, vrs), src, fac, off, tmp))
+                b = slave.batch(type_, vrs)
+                parts.append((b, src, fac, off, tmp) + _raw(b, 1))
         return (_Get if op.kind == "get" else _Set)(slave, op.component, parts)
 
     def _compile(self, ops, active, jacobi):
@@ -323,6 +336,12 @@ class FixedStepAlgorithm:
     def terminate(self):
         for slave in self.slaves.values():
             slave.terminate()
+
+
+def _raw(batch, which):
+    """``(fn, args)`` of the batch's raw get (0) or set (1) call, or ``(None, None)``."""
+    raw = getattr(batch, "raw", None)
+    return (None, None) if raw is None else (raw[which], raw[2])
 
 
 def _flatten(ops):

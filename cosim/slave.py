@@ -44,6 +44,11 @@ class Batch:
             raise ValueError("batch buffer must be a contiguous array of the batch's dtype")
         self.values = out
         self.handle = None  # the host's cached form (ctypes pointers for FmpySlave)
+        #: ``(get_fn, set_fn, args)`` where ``fn(*args)`` is the host's raw call,
+        #: returning an FMI status; the algorithm calls it directly, and
+        #: ``self.check(status, what)`` on a status above warning. None: use get/set.
+        self.raw = None
+        self.check = None
 
     def __len__(self) -> int:
         return len(self.vrs)
@@ -230,6 +235,9 @@ class FmpySlave(Slave):
         ctype = ctypes.c_double if type_ == "Real" else ctypes.c_int
         b.handle = (b.vrs.ctypes.data_as(ctypes.POINTER(ctypes.c_uint)), len(b.vrs),
                     b.values.ctypes.data_as(ctypes.POINTER(ctype)))
+        if self._c is not None:  # the raw entry points need the instance
+            b.raw = (self._get[type_], self._set[type_], (self._c,) + b.handle)
+            b.check = self._check
         return b
 
     def get(self, batch: Batch) -> None:
