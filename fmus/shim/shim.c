@@ -55,6 +55,22 @@ static const char SITE_SETUP[] =
 static pthread_once_t load_once = PTHREAD_ONCE_INIT;
 static void *real_handle = NULL;
 static char load_error[PATH_MAX + 512] = "";
+static void (*real_finalize)(void) = NULL;
+
+/* PythonFMU 0.7.0 keeps its interpreter guard in a static std::shared_ptr `pyState`
+ * and resets it again from a library destructor (finalizePythonInterpreter). At exit()
+ * glibc runs the C++ static destructors (atexit handlers, freeing the shared_ptr's
+ * control block) before the libraries' destructors, so that reset decrements a count
+ * inside a freed 128-byte heap chunk: the intermittent "corrupted double-linked list"
+ * at the end of a run (valgrind: invalid read in finalizePythonInterpreter of a block
+ * freed by __run_exit_handlers). The library stays loaded until exit whatever the
+ * host does (its GNU-unique symbols make it NODELETE). Resetting pyState here, before
+ * its destructor, leaves the late reset with an empty pointer, which is harmless. */
+static void release_real_state(void)
+{
+    if (real_finalize)
+        real_finalize();
+}
 
 static void set_error(const char *fmt, ...)
 {
@@ -162,8 +178,15 @@ static void load(void)
     if (start_python(lib) != 0 || real_library_path(path, sizeof path) != 0)
         return;
     real_handle = dlopen(path, RTLD_NOW | RTLD_LOCAL);
-    if (!real_handle)
+    if (!real_handle) {
         set_error("pneusim shim: cannot load %s: %s", path, dlerror());
+        return;
+    }
+    /* Registered after the real library's constructors, so it runs before its static
+     * destructors at exit (see release_real_state). */
+    real_finalize = (void (*)(void))dlsym(real_handle, "finalizePythonInterpreter");
+    if (real_finalize)
+        atexit(release_real_state);
 }
 
 static void *resolve(const char *name)
@@ -179,7 +202,10 @@ static void *resolve(const char *name)
 
 __attribute__((destructor)) static void unload(void)
 {
-    /* Mirror what the host would have done to the real library: unload it with us. */
+    /* Mirror what the host would have done to the real library: unload it with us,
+     * its interpreter guard released first (see release_real_state). */
+    release_real_state();
+    real_finalize = NULL;
     if (real_handle)
         dlclose(real_handle);
     real_handle = NULL;
