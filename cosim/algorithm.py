@@ -285,6 +285,9 @@ class FixedStepAlgorithm:
         """Advance to the next base communication point (or the stop time); return it."""
         if self.done:
             raise SimulationError(f"the run already reached its stop time {self.stop:.9g} s")
+        if self._tick == self._ticks:  # only the shortened last step is left
+            self._finish()
+            return self.time
         end = min((self._tick // self.ticks_per_step + 1) * self.ticks_per_step, self._ticks)
         y, delta, t0, phases, cycle = self.y, self._delta, self.start, self._phases, self._cycle
         while self._tick < end:
@@ -296,17 +299,25 @@ class FixedStepAlgorithm:
             for op in ops:
                 op.run(y)
             self._tick = m + 1
-        if self._tick == self._ticks:
+        # at the stop time: bring slower components up to it now. Short of it: the last
+        # full communication point is returned (and recorded) on its own, and the
+        # shortened step to the stop time is the next call
+        if self._tick == self._ticks and self.stop - self.time <= 1e-9 * delta:
             self._finish()
         return self.time
 
-    def _finish(self):
-        """Bring every component to exactly the stop time with one shortened step."""
+    def _behind(self):
+        """(slave, last communication point) of the components not yet at the stop time."""
         behind = []
         for c, p in self.period.items():
             last = self.start + (self._ticks // p) * p * self._delta
             if self.stop - last > 1e-9 * self._delta:
                 behind.append((self.slaves[c], last))
+        return behind
+
+    def _finish(self):
+        """Bring every component to exactly the stop time with one shortened step."""
+        behind = self._behind()
         self.time = self.stop
         for slave, last in behind:
             slave.do_step(last, self.stop - last)
@@ -317,8 +328,10 @@ class FixedStepAlgorithm:
 
     @property
     def n_steps(self) -> int:
-        """How many times :meth:`step` is called: base steps, the last one maybe shortened."""
-        return max(1, -(-self._ticks // self.ticks_per_step))
+        """How many times :meth:`step` is called: the full base steps, then the shortened one."""
+        full = -(-self._ticks // self.ticks_per_step)
+        short = self.stop - (self.start + self._ticks * self._delta) > 1e-9 * self._delta
+        return max(1, full + short)
 
     # -- observation -----------------------------------------------------------------
     @property

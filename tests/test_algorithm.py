@@ -47,7 +47,9 @@ def test_jacobi_gives_a_one_step_delay_through_feedthrough(fmu):
 
 def test_last_step_is_shortened_to_end_exactly_at_the_stop_time(fmu):
     r = run_fresh("tests.cosim_tasks:chain", fmu, "gauss-seidel", 0.0105, H)
-    assert r["time"][-1] == 0.0105
+    # every full communication point 0, 1, ..., 10 ms is recorded, then the stop time
+    assert len(r["time"]) == 12
+    assert r["time"][-2] == pytest.approx(0.010, rel=1e-12) and r["time"][-1] == 0.0105
     np.testing.assert_allclose(np.diff(r["time"])[:-1], H, rtol=1e-12)
     assert r["integ.n_steps"][-1] == 11
     assert r["integ.last_h"][-1] == pytest.approx(0.0005, rel=1e-12)
