@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
 import warnings
 from pathlib import Path
@@ -83,6 +84,11 @@ def main(argv=None) -> int:
             return _fail(str(exc).splitlines()[0] if str(exc) else exc.__class__.__name__)
         except KeyboardInterrupt:
             return _fail("interrupted")
+        except BrokenPipeError:
+            # the reader went away (`cosim info X | head`): not an error of ours; point
+            # stdout at /dev/null so the interpreter's final flush does not complain
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+            return 0
 
 
 def _show_warning(message, category, filename, lineno, file=None, line=None):
