@@ -16,7 +16,9 @@ venv: $(STAMP)
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[test,interop]' || $(PY) -m pip install --quiet -e '.[test]'
+	$(PY) -m pip install --quiet -e '.[test,interop]' || { \
+	  echo "warning: libcosimpy/ecospy did not install; the libcosim and ecos tests will skip" >&2; \
+	  $(PY) -m pip install --quiet -e '.[test]'; }
 	touch $@
 
 # The build is reproducible (GUIDs derived from the sources), so rebuilding is cheap and safe.
