@@ -9,7 +9,9 @@ NumPy value array; the algorithm creates its batches once and then only calls
 """
 from __future__ import annotations
 
+import ast
 import ctypes
+import re
 import shutil
 from abc import ABC, abstractmethod
 from collections import deque
@@ -21,6 +23,35 @@ from .errors import FmuLoadError, SimulationError
 #: FMI 2.0 status codes (fmi2Functions.h)
 OK, WARNING, DISCARD, ERROR, FATAL, PENDING = range(6)
 _STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
+
+#: PythonFMU's prefix of a logged Python exception, a line of its own
+_PY_FATAL = re.compile(r"^Fatal py exception encountered: \[[^\]]*\].*$")
+#: ``ExceptionClass('message')``: the repr PythonFMU logs instead of the message
+_EXC_REPR = re.compile(r"^[A-Za-z_][\w.]*\((?P<q>['\"])(?P<msg>.*)(?P=q)\)$", re.DOTALL)
+
+
+def _reason(message: str, name: str = "") -> str:
+    """The human part of an FMU's log message, on one line.
+
+    PythonFMU logs a Python exception as ``Fatal py exception encountered: [getReal]
+    PyObject_CallMethod`` followed by the exception's repr, ``UnitError('car: Ms must
+    be > 0')``; the user needs only ``Ms must be > 0`` (the instance ``name`` prefix is
+    dropped: our error names the component already). Other FMUs' messages pass through
+    (their last non-empty line).
+    """
+    lines = [ln.strip() for ln in message.splitlines() if ln.strip() and not _PY_FATAL.match(ln.strip())]
+    text = lines[-1] if lines else message.strip()
+    m = _EXC_REPR.match(text)
+    if m:
+        try:  # undo repr's escapes (\' \n); keep the raw text if it is not a literal
+            text = ast.literal_eval(m["q"] + m["msg"] + m["q"])
+        except (ValueError, SyntaxError):
+            text = m["msg"]
+    text = " ".join(str(text).split())
+    if name and text.startswith(f"{name}: "):
+        text = text[len(name) + 2:]
+    return text
+
 
 #: NumPy dtype holding each FMI type's values in a batch (fmi2Boolean is a C int)
 DTYPES = {"Real": np.float64, "Integer": np.int32, "Enumeration": np.int32,
@@ -174,7 +205,7 @@ class FmpySlave(Slave):
             # FMI 2.0 §2.1.3: after fmi2Fatal no function of the instance may be called
             self._fatal = self._fatal or status == FATAL
             at = "" if self.time is None else f" at t = {self.time:.9g} s"
-            reason = f": {self._messages[-1].splitlines()[-1]}" if self._messages else ""
+            reason = f": {_reason(self._messages[-1], self.name)}" if self._messages else ""
             raise SimulationError(f"component {self.name!r}: {what} returned "
                                   f"{_STATUS[status] if status < 6 else status}{at}{reason}")
 
@@ -194,7 +225,7 @@ class FmpySlave(Slave):
         try:
             self._fmu.instantiate(callbacks=self._callbacks, loggingOn=True)
         except Exception as exc:
-            reason = f": {self._messages[-1].splitlines()[-1]}" if self._messages else ""
+            reason = f": {_reason(self._messages[-1], self.name)}" if self._messages else ""
             raise SimulationError(f"component {self.name!r}: fmi2Instantiate failed "
                                   f"({exc}){reason}") from None
         self._c = self._fmu.component

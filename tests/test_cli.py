@@ -111,3 +111,18 @@ def test_info_check_and_export_then_run_the_archive(systems, tmp_path):
 def test_user_errors_are_one_line_with_exit_status_2(systems, args, fragments):
     proc = cosim(*[a.format(**systems) for a in args])
     assert_user_error(proc, *fragments)
+
+
+needs_fmus = pytest.mark.skipif(not (ROOT / "build" / "fmus" / "QuarterCar.fmu").exists(),
+                                reason="run `cosim build` first (build/fmus)")
+
+
+@needs_fmus
+def test_fmu_reason_reaches_the_user_without_pythonfmu_wrapping():
+    # the FMU validates Ms (fmus/: UnitError); PythonFMU logs it as
+    # "Fatal py exception encountered: [...]\nUnitError('car: ...')": only the reason stays
+    proc = cosim("run", "examples/quarter_car_passive.ssd", "--param", "car.Ms=-1",
+                 "--stop", "0.01")
+    assert_user_error(proc, "'car'", "Ms must be > 0")
+    for wrapping in ("UnitError(", "Fatal py exception", "PyObject_CallMethod", "car: car:"):
+        assert wrapping not in proc.stderr, proc.stderr
