@@ -80,8 +80,9 @@ def tools(stop, repeats, budget, out_dir):
     """Item 2: the exported quarter-car pneumatic .ssp in four masters, whole processes.
 
     libcosim runs with the SSD's own OSP base step and hints (``from_ssp_file`` without
-    a step), ecos with ``--stepSize`` = that base step, so both can run the pneumatic
-    units at 0.25 ms and the rest at 1 ms as our master does.
+    a step), ecos with ``--stepSize`` = that base step, so both run every unit at the
+    steps our master does (since the pneumatic pair moved to the 1 ms base step, all at
+    1 ms).
     """
     ssp = external.export(ROOT / "examples" / "quarter_car_pneumatic.ssd", out_dir / "interop")
     ssd = ssp.with_suffix("") / "SystemStructure.ssd"

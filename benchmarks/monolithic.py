@@ -10,7 +10,7 @@ regulator, orifice and chamber of eqs (12)-(19) and the isothermal reservoir. Tw
   whose backward-Euler discretisation the controller unit uses; so this is the limit
   of the co-simulation as the step goes to zero, not a copy of its sampled law.
 - :func:`simulate_stepped`: the ``models`` objects stepped in a plain Python loop at the
-  co-simulation's steps (1 ms, controller and actuator at 0.25 ms): the physics' own
+  co-simulation's steps (1 ms, controller and actuator too): the physics' own
   cost per step, without the FMI layer and the master.
 
 State of the ODE (SI): ``[zs, vs, zu, vu, pb, m_res, pf]``, ``pf`` the filter state.
@@ -121,7 +121,7 @@ def simulate_ode(stop=20.0, dt=1e-3, rtol=1e-6, atol=None, model=None):
     return sol.t, sol.y.T, sol.nfev
 
 
-def simulate_stepped(stop=20.0, step=1e-3, substeps=4, model=None):
+def simulate_stepped(stop=20.0, step=1e-3, substeps=1, model=None):
     """The ``models`` objects in a plain loop at the co-simulation's steps, no FMI.
 
     The schedule of the master for the example: every 1 ms the car (exact ZOH), tyre,

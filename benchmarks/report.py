@@ -72,8 +72,8 @@ def tools_section(res, minimal_key="minimal fmpy loop", ours="our master (cosim.
                      f"{steps:.0f}" if steps else "–", _us(per)))
     return (f"## 2. Exported quarter-car pneumatic system (`{res['ssp']}`), whole processes\n\n"
             "Every tool runs the same .ssp (same FMUs, libpython shim inside), "
-            f"{rows[0].get('stop', '?')} s simulated at 1 ms (controller and actuator 0.25 ms "
-            "where the tool honours the rate annotations). Ratio = tool wall / our master's wall "
+            f"{rows[0].get('stop', '?')} s simulated at the SSD's base step "
+            f"({_s(res.get('osp_base_step', 1e-3) * 1e3)} ms; every unit at that step). Ratio = tool wall / our master's wall "
             "(> 1: we are faster). Loop = the tool's own stepping time where it reports one. "
             "FMU steps/s = fmi2DoStep calls per simulated second (ecos ignores the step-size "
             "hints and steps every unit at the base step); µs / FMU step = loop time (else "

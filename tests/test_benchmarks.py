@@ -13,7 +13,6 @@ import sys
 
 import numpy as np
 import pytest
-from lxml import etree
 
 from benchmarks import external, report, run as bench_run
 from benchmarks.measure import _rounds
@@ -28,24 +27,6 @@ needs_fmus = pytest.mark.skipif(not (FMUS / "PneumaticActuator.fmu").exists(),
 
 
 # -- pure helpers -----------------------------------------------------------------------
-
-def _canonical(el):
-    """An element tree as nested tuples in Clark notation, namespace declarations aside."""
-    return (el.tag, sorted(el.attrib.items()), (el.text or "").strip(),
-            [_canonical(c) for c in el if isinstance(c.tag, str)])
-
-
-def test_osp_namespace_moves_to_root_and_the_document_stays_the_same():
-    ssd = (EXAMPLES / "quarter_car_pneumatic.ssd").read_text(encoding="utf-8")
-    assert ssd.count(external._OSP_DECL) > 1
-    moved = external.osp_namespace_on_root(ssd)
-    root = etree.fromstring(moved.encode())
-    # declared once, on the root, and nowhere else
-    assert moved.count(external._OSP_DECL) == 1
-    assert root.nsmap.get("osp") == external.OSP_NS
-    assert _canonical(root) == _canonical(etree.fromstring(ssd.encode()))
-    assert external.osp_namespace_on_root(moved) == moved
-
 
 def test_osp_base_step_is_read_from_the_algorithm_annotation():
     text = '<osp:Algorithm><osp:FixedStepAlgorithm baseStepSize="0.00025"/></osp:Algorithm>'
@@ -189,7 +170,7 @@ def test_monolithic_ode_agrees_with_the_co_simulation():
     np.testing.assert_allclose(t, cosim_run["time"], atol=1e-12)
     peak = np.max(np.abs(cosim_run["car.z_s"]))
     assert peak > 0.03
-    # the sampled law at 0.25 ms against its continuous limit: within 2 % of the peaks
+    # the sampled law at 1 ms against its continuous limit: within 2 % of the peaks
     assert np.max(np.abs(x[:, 0] - cosim_run["car.z_s"])) < 0.02 * peak
     p_swing = np.ptp(cosim_run["actuator.p"])
     assert np.max(np.abs(x[:, 4] - cosim_run["actuator.p"])) < 0.03 * p_swing
@@ -219,7 +200,10 @@ def test_libcosim_runs_the_shared_export(tmp_path):
     pytest.importorskip("libcosimpy")
     ssp = external.export(EXAMPLES / "quarter_car_pneumatic.ssd", tmp_path)
     ssd = ssp.with_suffix("") / "SystemStructure.ssd"
-    assert external.osp_base_step(ssd.read_text()) == 2.5e-4
+    # exported as written: cosim/sspwrite.py declares osp on the root, as libcosim needs
+    text = ssd.read_text()
+    assert text.count("xmlns:osp=") == 1
+    assert external.osp_base_step(text) == 1e-3  # the pair runs at the 1 ms base step
     _, _, out = run_process([sys.executable, "-m", "benchmarks.worker", "libcosim", str(ssd),
                              "--stop", "0.05"])
     assert out["slaves"] == 7 and out["time"] == pytest.approx(0.05)

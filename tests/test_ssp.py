@@ -181,9 +181,8 @@ def test_example_valid_and_named_per_interfaces(name):
     assert set(s.components) == expected
     for comp in s.components.values():
         assert comp.source == f"../build/fmus/{table[comp.name]}.fmu"
-    fast = {c.name for c in s.components.values() if c.rate == Fraction(1, 4)}
-    assert fast == {n for n in expected if n.startswith(("controller", "actuator"))}
-    assert s.step == 0.001 and all(c.rate in (1, Fraction(1, 4)) for c in s.components.values())
+    # every unit, controller and actuator too, at the 1 ms base step (docs/physics.md §5)
+    assert s.step == 0.001 and all(c.rate == 1 for c in s.components.values())
     if name.startswith("half_car"):
         assert s.components["manoeuvre"].parameters["kind"] == "dlc"  # models/manoeuvre.py KINDS
     if name == "quarter_car_pneumatic":

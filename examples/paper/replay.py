@@ -105,7 +105,7 @@ def _controller_pair(sys, car, side, fmu_dir, rate):
     return a
 
 
-def build_system(car, fmu_dir=None, rate="1/4"):
+def build_system(car, fmu_dir=None, rate=1):
     """The replay system of the quarter (one chamber) or half car (two), in memory.
 
     Parameters
@@ -116,9 +116,9 @@ def build_system(car, fmu_dir=None, rate="1/4"):
         FMU directory, default the project's build/fmus (absolute here; the .ssd
         writer makes it relative to the file).
     rate : str, int or Fraction
-        Rate of controller and actuator relative to the base step; default 1/4, as
-        in examples/*_pneumatic.ssd, so the replay and the closed loop sample the
-        control law alike (docs/physics.md §5).
+        Rate of controller and actuator relative to the base step; default 1 (the
+        1 ms base step), as in examples/*_pneumatic.ssd, so the replay and the closed
+        loop sample the control law alike (docs/physics.md §5).
 
     Returns
     -------

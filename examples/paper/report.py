@@ -165,11 +165,11 @@ closed loop {mc['t_sat']:.3f} s at 0 or 10 V).
 
 Top of each figure: the paper's method, the force demand of the ideal-actuator run
 (and its deflection) replayed through a `Table` into controller + actuator + reservoir;
-bottom: the pneumatic actuator in the closed loop. Controller and actuator step at
-{STEP / 4 * 1e3:g} ms (rate 1/4 of the {STEP * 1e3:g} ms base step): sampled at a step h,
-the law (22) with C = 400 1/s tracks without overshoot only up to h ≈ 2.7 ms in our model
-(the regulator's own pressure feedback helps; 1.25 ms with the opening held), and the
-finer step keeps the sampling out of the tracking lag (docs/physics.md §5).
+bottom: the pneumatic actuator in the closed loop. Controller and actuator step at the
+{STEP * 1e3:g} ms base step: sampled at a step h, the law (22) with C = 400 1/s tracks
+without overshoot up to h ≈ 2.7 ms in our model (the regulator's own pressure feedback
+helps; 1.25 ms with the opening held), and at {STEP * 1e3:g} ms its RMS tracking error is
+that of a 0.25 ms pair to within 2 % (docs/physics.md §5).
 
 {_table(["run", "RMS(p_des − p), kPa", "lag, ms", "t at 0/10 V, s", "air used, g (free air)",
          "demand beyond range, s"], rows)}
