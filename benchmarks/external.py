@@ -6,11 +6,9 @@ the very same files:
 
 - FMUs without the libpython shim get it (``fmus.shim.shim_fmu``): ecos embeds no
   Python. Under a Python host the shim finds the interpreter and only forwards calls.
-- libcosim 0.0.6's SSP parser reads the attribute node of ``osp:Algorithm`` (its
-  ``xmlns:osp`` declaration) as the algorithm's name and fails with "Unknown
-  algorithm: <xmlattr>"; declaring the namespace once on the root element instead is
-  the same XML and avoids it (proposed for ``cosim/sspwrite.py``, see
-  docs/performance.md).
+- ``cosim/sspwrite.py`` declares the ``osp`` namespace once, on the root element:
+  libcosim 0.0.6's SSP parser would read a declaration on ``osp:Algorithm`` as the
+  algorithm's name ("Unknown algorithm: <xmlattr>"), so the export is run as written.
 """
 from __future__ import annotations
 
@@ -25,7 +23,6 @@ from pathlib import Path
 from benchmarks.timing import ROOT
 
 OSP_NS = "http://opensimulationplatform.com/SSP/OSPAnnotations"
-_OSP_DECL = f' xmlns:osp="{OSP_NS}"'
 
 
 def ecos_executable() -> Path | None:
@@ -41,15 +38,6 @@ def ecos_executable() -> Path | None:
             exe.chmod(exe.stat().st_mode | 0o100)
     exe = binaries / "ecos"
     return exe if exe.exists() else None
-
-
-def osp_namespace_on_root(ssd_text: str) -> str:
-    """The SSD with every ``xmlns:osp`` declaration moved to the root element."""
-    if _OSP_DECL not in ssd_text:
-        return ssd_text
-    body = ssd_text.replace(_OSP_DECL, "")
-    return re.sub(r"<ssd:SystemStructureDescription\b",
-                  lambda m: m.group(0) + _OSP_DECL, body, count=1)
 
 
 def osp_base_step(ssd_text: str) -> float | None:
@@ -86,8 +74,6 @@ def export(ssd: Path, out_dir: Path) -> Path:
     shutil.rmtree(tree, ignore_errors=True)
     with zipfile.ZipFile(raw) as z:
         z.extractall(tree)
-    doc = tree / "SystemStructure.ssd"
-    doc.write_text(osp_namespace_on_root(doc.read_text(encoding="utf-8")), encoding="utf-8")
     for fmu in sorted((tree / "resources").glob("*.fmu")):
         if not _has_shim(fmu):
             shim_fmu(fmu)

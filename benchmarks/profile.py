@@ -17,7 +17,8 @@ import json
 import pstats
 import timeit
 
-FMI_LAYER = "FMI calls: ctypes + PythonFMU C++ (self time of cosim/slave.py get/set/do_step)"
+FMI_LAYER = ("FMI calls: ctypes + PythonFMU C++ (self time of cosim/slave.py do_step and "
+             "of cosim/algorithm.py's get/set operations, which call the raw entry points)")
 LAYERS = (  # (layer, substring of the file path), first match wins
     ("actuator sub-steps (models/pneumatic.py)", "models/pneumatic.py"),
     ("pressure law (models/pressure_control.py)", "models/pressure_control.py"),
@@ -35,6 +36,10 @@ LAYERS = (  # (layer, substring of the file path), first match wins
 def _layer(filename, func):
     where = f"{filename}:{func}"
     if filename.endswith("cosim/slave.py") and func in ("get", "set", "do_step"):
+        return FMI_LAYER
+    # _Get.run/_Set.run call fmi2Get*/fmi2Set* directly (ctypes is not a profiled
+    # entry): their self time is the FMI calls plus a loop of a few tuple unpackings
+    if filename.endswith("cosim/algorithm.py") and func == "run":
         return FMI_LAYER
     for name, key in LAYERS:
         if key in where:
@@ -99,28 +104,29 @@ def micro():
 
     from fmus.pneumatic_actuator import PneumaticActuator
     from fmus.quarter_car import QuarterCar
-    from models.linear import LinearUnit
+    from models.linear import LinearUnit, zoh
     from models.pneumatic import Actuator, PneumaticParams
     from models.quarter_car import QuarterCarParams, split_state_space
 
     A, B, C, D = split_state_space(QuarterCarParams())
     unit = LinearUnit(A, B, C, D)
-    unit.step(np.zeros(2), 1e-3)
-    Ad, Bd = unit._cache[1e-3]
-    ad, bd, x, u = Ad.tolist(), Bd.tolist(), [0.0] * 4, [1.0, 2.0]
+    Ad, Bd = zoh(A, B, 1e-3)
     car = QuarterCar(instance_name="car")
     car._sync()
     vrs = [vr for vr, v in enumerate(car.VARIABLES) if v.causality == "output"]
     ins = [vr for vr, v in enumerate(car.VARIABLES) if v.causality == "input"]
     act = Actuator(PneumaticParams())
     out = {
-        "LinearUnit.step (numpy 4x4 @ + 4x2 @)": _per_call("unit.step(u2, 1e-3)", 20000,
-                                                           unit=unit, u2=np.ones(2)),
-        "same step, plain Python floats": _per_call(
-            "[sum(a*b for a, b in zip(r, x)) + s[0]*u[0] + s[1]*u[1] for r, s in zip(ad, bd)]",
-            20000, ad=ad, bd=bd, x=x, u=u),
-        "LinearUnit.output (8x4 @ + 8x2 @)": _per_call("unit.output(u2)", 20000, unit=unit,
-                                                       u2=np.ones(2)),
+        "LinearUnit.step_values (plain floats)": _per_call("unit.step_values(u, 1e-3)", 20000,
+                                                           unit=unit, u=[1.0, 2.0]),
+        "same step, numpy 4x4 @ + 4x2 @": _per_call("Ad @ x + Bd @ np.asarray(u)", 20000,
+                                                    Ad=Ad, Bd=Bd, x=np.zeros(4), u=[1.0, 2.0],
+                                                    np=np),
+        "LinearUnit.output_values (nonzeros of C, D)": _per_call(
+            "unit.output_values(u)", 20000, unit=unit, u=[1.0, 2.0]),
+        "same output, numpy 8x4 @ + 8x2 @": _per_call("C @ x + D @ np.asarray(u)", 20000,
+                                                      C=C, D=D, x=np.zeros(4), u=[1.0, 2.0],
+                                                      np=np),
         "QuarterCar.get_real, 8 outputs (clean)": _per_call("car.get_real(vrs)", 20000,
                                                             car=car, vrs=vrs),
         "QuarterCar.set_real, 2 inputs": _per_call("car.set_real(ins, [1.0, 2.0])", 20000,
@@ -129,20 +135,21 @@ def micro():
             "car.set_real(ins, [1.0, 2.0]); car.get_real(vrs)", 10000, car=car, ins=ins, vrs=vrs),
         "QuarterCar.do_step 1 ms": _per_call("car.do_step(0.0, 1e-3)", 10000, car=car),
     }
-    act.step(6.0, 0.0, 0.0, 1e6, 2.5e-4)
+    # the examples step the actuator at the 1 ms base step (docs/physics.md §5)
+    act.step(6.0, 0.0, 0.0, 1e6, 1e-3)
     n0 = []
-    out["Actuator.step 0.25 ms, filling"] = _per_call(
-        "act.step(6.0, 0.0, 0.0, 1e6, 2.5e-4); n0.append(act.n_substeps)", 2000, act=act, n0=n0)
-    out["Actuator sub-steps per 0.25 ms step (filling)"] = sum(n0) / len(n0)
+    out["Actuator.step 1 ms, filling"] = _per_call(
+        "act.step(6.0, 0.0, 0.0, 1e6, 1e-3); n0.append(act.n_substeps)", 2000, act=act, n0=n0)
+    out["Actuator sub-steps per 1 ms step (filling)"] = sum(n0) / len(n0)
     hold = Actuator(PneumaticParams())
     n1 = []
-    out["Actuator.step 0.25 ms, near equilibrium"] = _per_call(
-        "act.step(5.0, 0.0, 0.0, 1e6, 2.5e-4); n1.append(act.n_substeps)", 2000, act=hold, n1=n1)
-    out["Actuator sub-steps per 0.25 ms step (equilibrium)"] = sum(n1) / len(n1)
+    out["Actuator.step 1 ms, near equilibrium"] = _per_call(
+        "act.step(5.0, 0.0, 0.0, 1e6, 1e-3); n1.append(act.n_substeps)", 2000, act=hold, n1=n1)
+    out["Actuator sub-steps per 1 ms step (equilibrium)"] = sum(n1) / len(n1)
     pa = PneumaticActuator(instance_name="act")
     pa._sync()
-    out["PneumaticActuator.do_step 0.25 ms (unit around Actuator.step)"] = _per_call(
-        "pa.do_step(0.0, 2.5e-4)", 2000, pa=pa)
+    out["PneumaticActuator.do_step 1 ms (unit around Actuator.step)"] = _per_call(
+        "pa.do_step(0.0, 1e-3)", 2000, pa=pa)
     return out
 
 
