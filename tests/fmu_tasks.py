@@ -141,9 +141,11 @@ def save_restore(fmu, start, inputs, h, n_before, n_after, serialize=False):
     return traces
 
 
-def run_inputs(fmu, start, schedule, h, stop, names):
+def run_inputs(fmu, start, schedule, h, stop, names, ramps=None):
     """Run with piecewise-constant inputs ``schedule`` = [(t_from, {input: value})].
 
+    ``ramps`` = {input: (value at 0, slope)} sets those inputs to ``value + slope·t``
+    at every communication point t (a deflection moving at a constant rate, say).
     Returns (times, rows of ``names``), sampled at every communication point.
     """
     inst = Instance(fmu, start=start)
@@ -154,6 +156,7 @@ def run_inputs(fmu, start, schedule, h, stop, names):
         for t_from, values in schedule:
             if t >= t_from - 1e-12:
                 inst.set(**values)
+        inst.set(**{name: v0 + slope * t for name, (v0, slope) in (ramps or {}).items()})
         inst.step(h)
         times.append((k + 1) * h)
         rows.append(inst.get(*names))

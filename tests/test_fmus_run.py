@@ -74,12 +74,19 @@ STATEFUL = {
     "Reservoir": [{"m_dot_1": 0.01}, {"m_dot_2": 0.02}],
     "Tyre": [{"z_r": 0.01}, {"z_r": 0.03}],
     "Road": [{}],
+    "Manoeuvre": [{}],
+    "Table": [{}],
+    "LqrQuarterCar": [{"defl": 0.01, "v_u": 0.1}, {"defl": -0.002, "v_u": 0.3}],
+    "LqrHalfCar": [{"alpha_s": 0.01, "omega_u": 0.1}, {"alpha_s": 0.002, "omega_u": -0.05}],
 }
 
 
 @pytest.mark.parametrize("serialize", [False, True])
-def test_save_step_restore_step_is_bit_identical(fmu_dir, serialize):
-    starts = {"Road": {"kind": "iso8608", "t0": 0.0, "fade": 0.0}}
+def test_save_step_restore_step_is_bit_identical(fmu_dir, csv_file, serialize):
+    # the lane change starts at once (no entry lane), so a_y moves within the window
+    starts = {"Road": {"kind": "iso8608", "t0": 0.0, "fade": 0.0},
+              "Manoeuvre": {"kind": "dlc", "t0": 0.0, "lane_1": 0.0},
+              "Table": {"file": str(csv_file)}}
     calls = [("save_restore", (_fmu(fmu_dir, u), starts.get(u, {}), seq, 2e-3, 7, 9),
               {"serialize": serialize}) for u, seq in STATEFUL.items()]
     for unit, (first, second) in zip(STATEFUL, run_fresh("tests.fmu_tasks:batch", calls)):
@@ -116,23 +123,108 @@ def test_quarter_car_exact_for_1_5_10_ms_against_solve_ivp(fmu_dir):
         assert np.allclose(rows[:, 5], x[:, 0] - x[:, 2], atol=1e-8 * scale[0])
 
 
-def test_actuator_1_5_10_ms_match_a_0_1_ms_run(fmu_dir):
-    schedule = [(0.0, {"v_reg": 7.0}), (0.05, {"v_reg": 2.0}), (0.12, {"v_reg": 5.5})]
-    names = ["p", "F_act", "m_dot"]
-    steps = (1e-4, 1e-3, 5e-3, 1e-2)
-    calls = [("run_inputs", (_fmu(fmu_dir, "PneumaticActuator"), {}, schedule, h, 0.2,
-                             names), {}) for h in steps]
-    runs = run_fresh("tests.fmu_tasks:batch", calls)
-    t_ref, ref = np.array(runs[0][0]), np.array(runs[0][1])
-    p_fine = dict(zip(np.round(t_ref, 6), ref[:, 0]))
-    assert ref[:, 0].max() - ref[:, 0].min() > 1e5      # it really filled and vented
-    for h, (t, rows) in zip(steps[1:], runs[1:]):
-        p = np.array(rows)[:, 0]
-        p_at = np.array([p_fine[round(x, 6)] for x in t])
-        err = np.abs(p - p_at).max()
-        assert err < 1e-6 * p_at.max() + 1.0, (h, err)
+def _chamber_rhs(v_reg, p_supply, height, defl_rate, Cd=0.82, k=0.00025, T0=298.0,
+                 gamma=1.4, R=287.0):
+    """Eqs (12), (16) and (17)-(19) (docs/physics.md §4), written out independently.
+
+    ``height(t)`` is h0 + defl(t); the state is [p, mass drawn from the supply].
+    """
+    g = gamma
+    rc = (2 / (g + 1)) ** (g / (g - 1))
+
+    def flow(A, pu, Tu, pd):
+        if pd >= pu:
+            return 0.0
+        r = max(pd / pu, rc)                         # choked below the critical ratio
+        return Cd * A * pu * math.sqrt(2 * g / ((g - 1) * R * Tu)
+                                       * (r ** (2 / g) - r ** ((g + 1) / g)))
+
+    def f(t, x):
+        pb = x[0]
+        Tb = T0 * (pb / p_supply) ** ((g - 1) / g)
+        p_set = 90e3 * min(max(v_reg, 0.0), 10.0) + P_ATM
+        AP = min(max(k * (p_set - pb) / p_set, -k), k)
+        m = flow(AP, p_supply, T0, pb) if AP > 0 else -flow(-AP, pb, Tb, P_ATM)
+        V, V_dot = AB * height(t), AB * defl_rate
+        return [(g * R * Tb * m - g * pb * V_dot) / V, max(m, 0.0)]
+    return f
+
+
+def _chamber_reference(schedule, p_supply, defl_rate, stop, p0=P_ATM + P_BIAS):
+    """solve_ivp (DOP853, rtol 1e-10) piece by piece between the input changes."""
+    edges = [t for t, _ in schedule] + [stop]
+    x0, pieces = [p0, 0.0], []
+    for (t_a, values), t_b in zip(schedule, edges[1:]):
+        rhs = _chamber_rhs(values["v_reg"], p_supply, lambda t: 0.10 + defl_rate * t,
+                           defl_rate)
+        sol = solve_ivp(rhs, (t_a, t_b), x0, method="DOP853", rtol=1e-10, atol=[1e-6, 1e-15],
+                        dense_output=True)
+        pieces.append((t_a, t_b, sol.sol))
+        x0 = sol.y[:, -1]
+
+    def at(t):
+        return np.array([next(s for a, b, s in pieces if a - 1e-12 <= x <= b + 1e-12)(x)
+                         for x in t])
+    return at
+
+
+ACTUATOR_CASES = {
+    # vent to atmosphere (choked, then unchoked into its sqrt(1 - r) corner), then fill
+    # from near atmosphere (choked, then unchoked) while the chamber extends
+    "vent_then_fill": ([(0.0, {"v_reg": 0.0}), (0.08, {"v_reg": 10.0})], 1001356.0, 0.03),
+    # a choked fill from a 1.4 MPa supply, then a vent onto the regulator's own
+    # equilibrium at 2 V while the chamber is compressed
+    "fill_then_vent": ([(0.0, {"v_reg": 10.0}), (0.06, {"v_reg": 2.0})], 1.4e6, -0.04),
+}
+
+
+@pytest.mark.parametrize("case", ACTUATOR_CASES)
+def test_actuator_1_5_10_ms_against_solve_ivp(fmu_dir, case):
+    schedule, p_supply, defl_rate = ACTUATOR_CASES[case]
+    stop, steps = 0.2, (1e-3, 5e-3, 1e-2)
+    schedule = [(t, dict(v, p_supply=p_supply)) for t, v in schedule]
+    names = ["p", "F_act", "m_dot", "T"]
+    calls = [("run_inputs", (_fmu(fmu_dir, "PneumaticActuator"), {}, schedule, h, stop,
+                             names), {"ramps": {"defl": (0.0, defl_rate),
+                                                "defl_rate": (defl_rate, 0.0)}})
+             for h in steps]
+    ref = _chamber_reference(schedule, p_supply, defl_rate, stop)
+    g = 1.4
+    for h, (t, rows) in zip(steps, run_fresh("tests.fmu_tasks:batch", calls)):
+        rows, x = np.array(rows), ref(np.array(t))
+        p, p_ref = rows[:, 0], x[:, 0]
+        err = np.abs(p - p_ref)
+        # the bound of models/pneumatic.py's Actuator docstring
+        assert np.all(err <= 1e-7 * p_ref + 0.1), (case, h, err.max())
+        assert np.ptp(p_ref) > 2e5, case                  # it really filled and vented
         # the force is the pressure about the preload times the area (docs/interfaces.md)
-        assert np.allclose(np.array(rows)[:, 1], (p - P_ATM - P_BIAS) * AB, atol=1e-6)
+        assert np.allclose(rows[:, 1], (p - P_ATM - P_BIAS) * AB, atol=1e-6)
+        assert np.allclose(rows[1:, 3], 298.0 * (p[1:] / p_supply) ** ((g - 1) / g),
+                           rtol=1e-12)
+        # m_dot is the mean supply flow over the step just taken
+        m_mean = np.diff(x[:, 1]) / h
+        assert np.allclose(rows[1:, 2], m_mean, rtol=1e-6, atol=1e-6 * m_mean.max()), h
+
+
+def test_actuator_reference_covers_both_regimes_both_ways():
+    """The two actuator cases above pass through choked and unchoked flow, filling and
+    venting (a test of the test: otherwise it could pass without the hard parts)."""
+    rc = (2 / 2.4) ** 3.5
+    seen = set()
+    for schedule, p_supply, defl_rate in ACTUATOR_CASES.values():
+        schedule = [(t, dict(v)) for t, v in schedule]
+        ref = _chamber_reference(schedule, p_supply, defl_rate, 0.2)
+        t = np.linspace(0, 0.2, 2001)
+        p = ref(t)[:, 0]
+        v = np.array([[v["v_reg"] for t0, v in schedule if t0 <= x][-1] for x in t])
+        p_set = 90e3 * v + P_ATM
+        filling = p < p_set
+        ratio = np.where(filling, p / p_supply, P_ATM / p)
+        for fill in (True, False):
+            for choked in (True, False):
+                if np.any((filling == fill) & ((ratio <= rc) == choked) & (ratio < 0.999)):
+                    seen.add((fill, choked))
+    assert seen == {(True, True), (True, False), (False, True), (False, False)}
 
 
 def _paper_quarter_car(Ms, Mu, ks, kt, bs):
