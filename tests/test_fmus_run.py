@@ -123,6 +123,52 @@ def test_quarter_car_exact_for_1_5_10_ms_against_solve_ivp(fmu_dir):
         assert np.allclose(rows[:, 5], x[:, 0] - x[:, 2], atol=1e-8 * scale[0])
 
 
+def _half_car_rhs(p, a_y, F_r, F_l):
+    """Eqs (5)-(6) as docs/physics.md §2 restates them (spring base s in the suspension
+    terms), left and right rates summed into roll rates, written out independently."""
+    Isp, Iup = p["Is"] + p["Ms"] * p["h2"] ** 2, p["Iu"] + p["Mu"] * p["h1"] ** 2
+    k_s = (p["ksl"] + p["ksr"]) * p["s"] ** 2 / 4
+    b_s = (p["bsl"] + p["bsr"]) * p["s"] ** 2 / 4
+    k_t = (p["ktl"] + p["ktr"]) * p["t"] ** 2 / 4
+    M_f = p["s"] / 2 * (F_r - F_l)              # the actuators' roll moment on the body
+    g, h1, h2 = 9.81, p["h1"], p["h2"]
+
+    def f(t, x):
+        a1, w1, a2, w2 = x
+        M_s = k_s * (a2 - a1) + b_s * (w2 - w1)
+        return [w1, (-k_t * a1 + M_s + p["Mu"] * h1 * (a_y + g * a1) - M_f) / Iup,
+                w2, (-M_s + p["Ms"] * h2 * (a_y + g * a2) + M_f) / Isp]
+    return f
+
+
+def test_half_car_exact_for_1_5_10_ms_against_solve_ivp(fmu_dir):
+    # an asymmetric vehicle (left and right rates differ) so the sums are checked too
+    p = {"Ms": 4610.0, "Mu": 650.0, "Is": 6500.0, "Iu": 900.0, "s": 0.807, "t": 2.014,
+         "h1": 0.8, "h2": 1.6, "ksl": 50 * KGF_MM, "ksr": 34 * KGF_MM,
+         "ktl": 120 * KGF_MM, "ktr": 104 * KGF_MM, "bsl": 2.4e4, "bsr": 1.5e4}
+    start = {k: v for k, v in p.items() if k[0] in "kb"}
+    inputs = {"a_y": 2.0, "F_r": 3000.0, "F_l": -1000.0}
+    names = ["alpha_u", "omega_u", "alpha_s", "omega_s",
+             "defl_r", "defl_l", "defl_rate_r", "defl_rate_l"]
+    steps = (1e-3, 5e-3, 1e-2)
+    calls = [("run_inputs", (_fmu(fmu_dir, "HalfCarRoll"), start, [(0.0, inputs)], h, 0.5,
+                             names), {}) for h in steps]
+    ref = solve_ivp(_half_car_rhs(p, **inputs), (0, 0.5), [0, 0, 0, 0], method="DOP853",
+                    rtol=1e-12, atol=1e-15, dense_output=True)
+    for h, (t, rows) in zip(steps, run_fresh("tests.fmu_tasks:batch", calls)):
+        rows = np.array(rows)
+        x = ref.sol(np.array(t)).T
+        scale = np.abs(x).max(axis=0)
+        assert scale[2] > 1e-3                          # the body really rolled
+        err = np.abs(rows[:, :4] - x).max(axis=0) / scale
+        assert err.max() < 1e-8, (h, err)
+        half_s = p["s"] / 2
+        assert np.allclose(rows[:, 4], half_s * (x[:, 2] - x[:, 0]), atol=1e-8 * scale[2])
+        assert np.array_equal(rows[:, 5], -rows[:, 4])
+        assert np.allclose(rows[:, 6], half_s * (x[:, 3] - x[:, 1]), atol=1e-8 * scale[3])
+        assert np.array_equal(rows[:, 7], -rows[:, 6])
+
+
 def _chamber_rhs(v_reg, p_supply, height, defl_rate, Cd=0.82, k=0.00025, T0=298.0,
                  gamma=1.4, R=287.0):
     """Eqs (12), (16) and (17)-(19) (docs/physics.md §4), written out independently.
