@@ -19,8 +19,10 @@ import timeit
 
 FMI_LAYER = ("FMI calls: ctypes + PythonFMU C++ (self time of cosim/slave.py do_step and "
              "of cosim/algorithm.py's get/set operations, which call the raw entry points)")
+ACTUATOR_LAYER = "actuator sub-steps (models/actuator.py, models/pneumatic.py)"
 LAYERS = (  # (layer, substring of the file path), first match wins
-    ("actuator sub-steps (models/pneumatic.py)", "models/pneumatic.py"),
+    (ACTUATOR_LAYER, "models/actuator.py"),
+    (ACTUATOR_LAYER, "models/pneumatic.py"),
     ("pressure law (models/pressure_control.py)", "models/pressure_control.py"),
     ("linear units, numpy (models/linear.py)", "models/linear.py"),
     ("other models", "/models/"),
@@ -105,7 +107,8 @@ def micro():
     from fmus.pneumatic_actuator import PneumaticActuator
     from fmus.quarter_car import QuarterCar
     from models.linear import LinearUnit, zoh
-    from models.pneumatic import Actuator, PneumaticParams
+    from models.actuator import Actuator
+    from models.pneumatic import PneumaticParams
     from models.quarter_car import QuarterCarParams, split_state_space
 
     A, B, C, D = split_state_space(QuarterCarParams())

@@ -1,9 +1,10 @@
 """PneumaticActuator unit: one chamber with its regulator, eqs (12)-(19).
 
-``models.pneumatic.Actuator`` sub-steps adaptively inside each communication step, so a
+``models.actuator.Actuator`` sub-steps adaptively inside each communication step, so a
 step of 10 ms is as accurate as ten of 1 ms. Every output is a state (no feedthrough).
 """
-from models.pneumatic import Actuator, PneumaticParams
+from models.actuator import Actuator
+from models.pneumatic import PneumaticParams
 from models.reservoir import ReservoirParams
 from fmus.base import UnitSlave, input_, output, parameters_of, params_from
 

@@ -7,8 +7,9 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
+from models.actuator import Actuator
 from models.pneumatic import (
-    Actuator, ChamberVolumeError, PneumaticParams, chamber_mass_flow, chamber_temperature,
+    ChamberVolumeError, PneumaticParams, chamber_mass_flow, chamber_temperature,
     chamber_volume, orifice_mass_flow, pressure_rate, regulator_area)
 
 PAR = PneumaticParams()

@@ -7,8 +7,9 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.signal import lfilter
 
-from models.pneumatic import (Actuator, PneumaticParams, chamber_mass_flow,
-                              chamber_temperature, pressure_rate, regulator_area)
+from models.actuator import Actuator
+from models.pneumatic import (PneumaticParams, chamber_mass_flow, chamber_temperature,
+                              pressure_rate, regulator_area)
 from models.pressure_control import (PressureControlParams, PressureController,
                                      regulator_voltage, required_area)
 

@@ -1,0 +1,202 @@
+"""Pneumatic actuator state: the chamber pressure of eq (18), integrated in time.
+
+``Actuator`` holds the chamber pressure of one actuator and advances it over a
+communication step with adaptive Dormand–Prince 5(4) sub-steps, evaluating the one copy
+of the regulator, orifice and chamber model in ``pneumatic`` (eqs 12–19,
+docs/physics.md §4).
+"""
+from .pneumatic import (chamber_mass_flow, chamber_temperature, chamber_volume,
+                        pressure_rate, regulator_area)
+
+
+# Dormand–Prince 5(4) tableau (Hairer, Nørsett & Wanner, Solving ODEs I, Table 5.2).
+_A = ((),
+      (1 / 5,),
+      (3 / 40, 9 / 40),
+      (44 / 45, -56 / 15, 32 / 9),
+      (19372 / 6561, -25360 / 2187, 64448 / 6561, -212 / 729),
+      (9017 / 3168, -355 / 33, 46732 / 5247, 49 / 176, -5103 / 18656),
+      (35 / 384, 0.0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84))
+_C = (0.0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1.0, 1.0)
+_B = _A[6] + (0.0,)
+# 5th- minus 4th-order weights: the local error estimate.
+_E = (71 / 57600, 0.0, -71 / 16695, 71 / 1920, -17253 / 339200, 22 / 525, -1 / 40)
+
+
+class Actuator:
+    """Chamber pressure of one pneumatic actuator, integrated over communication steps.
+
+    The state is the chamber pressure ``p`` (Pa, absolute). ``step`` holds ``v_reg`` and
+    ``p_supply`` over ``[t, t+h]`` and moves the deflection linearly,
+    ``defl(t+s) = defl + defl_rate·s``, so that the chamber volume and its rate agree
+    (a held deflection with a non-zero rate would not conserve ``p V^γ``). When the next
+    step's ``defl`` differs from that extrapolation, the difference is applied first as
+    an isentropic compression, ``p ← p (V_extrapolated / V)^γ``, so that the chamber
+    follows the deflection the vehicle reports and neither gains nor loses air.
+
+    Integrator: adaptive Dormand–Prince 5(4) sub-steps with the local error estimate of
+    every accepted sub-step held below ``atol + rtol·|p|`` (defaults 1e-3 Pa and 1e-9,
+    i.e. about 2e-3 Pa at 1 MPa), the sub-step size carried from one call to the next.
+    The flow terms are dissipative in p (only the volume term, ``γ|V̇|/V``, can grow an
+    error), so the error over a communication step stays of the order of the sum of
+    those local errors. Stated and tested bound: ``|p − p_exact| <= 1e-7·p + 0.1 Pa``
+    over 0.2 s of fills, vents to atmosphere and regulator equilibria, moving or rigid,
+    at 1 ms and 10 ms steps, against scipy's ``solve_ivp`` (DOP853, rtol 1e-10); the
+    worst measured is 0.03 Pa. The sub-steps shrink automatically where the √(1 − r)
+    flow law has its infinite slope (chamber reaching atmosphere or supply pressure);
+    a sub-step below 1e-12 s is accepted as is. Cost: about one sub-step (7 model
+    evaluations) per 1 ms step, ≈ 0.4 s for 20 s of simulated time in CPython.
+
+    Parameters
+    ----------
+    params : PneumaticParams
+    p0 : float, optional
+        Initial chamber pressure, Pa (absolute); default ``p_atm + p_bias``.
+    atol, rtol : float
+        Local error tolerance of a sub-step: Pa, and relative.
+
+    Attributes
+    ----------
+    p : float
+        Chamber pressure, Pa (absolute).
+    m_dot : float
+        Mean mass flow drawn from the supply over the last step, kg/s (>= 0).
+    m_vented : float
+        Mean mass flow vented to atmosphere over the last step, kg/s (>= 0).
+    """
+
+    def __init__(self, params, p0=None, *, atol=1e-3, rtol=1e-9):
+        self.params = params
+        self.p = params.p_atm + params.p_bias if p0 is None else float(p0)
+        if not self.p > 0.0:
+            raise ValueError(f"PneumaticActuator: initial pressure p0 must be > 0 Pa, got {p0!r}")
+        self.m_dot = 0.0
+        self.m_vented = 0.0
+        self.atol = atol
+        self.rtol = rtol
+        self.n_substeps = 0             # sub-steps taken in the last step, for diagnosis
+        self._p_supply = None           # supply pressure of the last step, Pa
+        self._h_sub = None              # proposed next sub-step, s
+        self._height_end = None         # h0 + defl extrapolated to the end of the last step
+        self._in = (0.0, 0.0, 0.0, 1.0)  # v_reg, h0 + defl, defl_rate, p_supply
+
+    @property
+    def T(self):
+        """Chamber temperature, K (isentropic from the last supply pressure; T0 before)."""
+        if self._p_supply is None:
+            return self.params.T0
+        return chamber_temperature(self.params, self.p, self._p_supply)
+
+    @property
+    def F_act(self):
+        """Force about the preload, ``(p − p_atm − p_bias) Ab``, N (pushes apart)."""
+        par = self.params
+        return (self.p - par.p_atm - par.p_bias) * par.Ab
+
+    @property
+    def F_total(self):
+        """Total chamber force ``(p − p_atm) Ab``, N."""
+        return (self.p - self.params.p_atm) * self.params.Ab
+
+    def _rates(self, s, pb):
+        """(ṗ, ṁ into the chamber) at time s into the step, or None if pb <= 0."""
+        if not pb > 0.0:
+            return None
+        par = self.params
+        v_reg, height, defl_rate, p_supply = self._in
+        h_now = height + defl_rate * s
+        if not h_now > 0.0:
+            chamber_volume(par, h_now - par.h0)  # raises the one-line error
+        # one temperature per evaluation: eq (18) and the venting flow both need it
+        Tb = chamber_temperature(par, pb, p_supply)
+        m = chamber_mass_flow(par, regulator_area(par, v_reg, pb), pb, p_supply, Tb)
+        return pressure_rate(par, pb, Tb, m, par.Ab * h_now, par.Ab * defl_rate), m
+
+    def step(self, v_reg, defl, defl_rate, p_supply, h):
+        """Advance the chamber pressure from t to t + h, eq (18), with inputs held.
+
+        Parameters
+        ----------
+        v_reg : float
+            Regulator command, V (clamped to 0…v_max).
+        defl, defl_rate : float
+            Suspension deflection ``zs − zu`` (m) and its rate (m/s) at t.
+        p_supply : float
+            Supply pressure, Pa (absolute).
+        h : float
+            Step, s (> 0).
+        """
+        if not h > 0.0:
+            raise ValueError(f"PneumaticActuator: step h must be > 0 s, got {h!r}")
+        if not p_supply > 0.0:
+            raise ValueError(f"PneumaticActuator: p_supply must be > 0 Pa, got {p_supply!r}")
+        chamber_volume(self.params, defl)
+        height = self.params.h0 + defl
+        if self._height_end is not None and height != self._height_end:
+            # the deflection did not follow the last step's linear extrapolation: apply
+            # the difference as the isentropic compression it is (p V^γ and mass kept)
+            self.p *= (self._height_end / height) ** self.params.gamma
+        self._height_end = height + defl_rate * h
+        self._in = (float(v_reg), height, float(defl_rate), float(p_supply))
+        self._p_supply = float(p_supply)
+        s, pb, m_in, m_out, n = 0.0, self.p, 0.0, 0.0, 0
+        hs = h if self._h_sub is None else min(self._h_sub, h)
+        k1 = self._rates(0.0, pb)
+        while s < h:
+            hh = h - s if s + hs >= h * (1.0 - 1e-12) else hs
+            res = self._dp54(s, pb, k1, hh)
+            if res is None:                 # a stage went to p <= 0: shrink and retry
+                hs = hh * 0.25
+                continue
+            p_new, k7, err, dm_in, dm_out = res
+            tol = self.atol + self.rtol * max(abs(pb), abs(p_new))
+            fac = 5.0 if err == 0.0 else min(5.0, max(0.2, 0.9 * (tol / err) ** 0.2))
+            if err <= tol or hh < 1e-12:
+                s, pb, k1, n = (h if hh == h - s else s + hh), p_new, k7, n + 1
+                m_in, m_out = m_in + dm_in, m_out + dm_out
+                # a final sub-step cut short to land on t + h says little about hs
+                hs = max(hs, hh * fac) if hh < hs else hh * fac
+            else:
+                hs = hh * fac
+        self._h_sub = hs
+        self.p, self.n_substeps = pb, n
+        self.m_dot, self.m_vented = m_in / h, m_out / h
+
+    def _dp54(self, s, pb, k1, hh):
+        """One Dormand–Prince sub-step: (p, last stage, error, fill mass, vent mass)."""
+        f = self._rates
+        a2, a3, a4, a5, a6, b = _A[1], _A[2], _A[3], _A[4], _A[5], _A[6]
+        d1 = k1[0]
+        k2 = f(s + _C[1] * hh, pb + hh * a2[0] * d1)
+        if k2 is None:
+            return None
+        d2 = k2[0]
+        k3 = f(s + _C[2] * hh, pb + hh * (a3[0] * d1 + a3[1] * d2))
+        if k3 is None:
+            return None
+        d3 = k3[0]
+        k4 = f(s + _C[3] * hh, pb + hh * (a4[0] * d1 + a4[1] * d2 + a4[2] * d3))
+        if k4 is None:
+            return None
+        d4 = k4[0]
+        k5 = f(s + _C[4] * hh, pb + hh * (a5[0] * d1 + a5[1] * d2 + a5[2] * d3 + a5[3] * d4))
+        if k5 is None:
+            return None
+        d5 = k5[0]
+        k6 = f(s + hh, pb + hh * (a6[0] * d1 + a6[1] * d2 + a6[2] * d3 + a6[3] * d4
+                                  + a6[4] * d5))
+        if k6 is None:
+            return None
+        d6 = k6[0]
+        p_new = pb + hh * (b[0] * d1 + b[2] * d3 + b[3] * d4 + b[4] * d5 + b[5] * d6)
+        k7 = f(s + hh, p_new)
+        if k7 is None:
+            return None
+        e = _E
+        err = abs(hh * (e[0] * d1 + e[2] * d3 + e[3] * d4 + e[4] * d5 + e[5] * d6
+                        + e[6] * k7[0]))
+        ms = (k1[1], k3[1], k4[1], k5[1], k6[1])
+        ws = (b[0], b[2], b[3], b[4], b[5])
+        dm_in = hh * sum(w * m for w, m in zip(ws, ms) if m > 0.0)
+        dm_out = -hh * sum(w * m for w, m in zip(ws, ms) if m < 0.0)
+        return p_new, k7, err, dm_in, dm_out
