@@ -11,15 +11,34 @@ from fmus.base import (UnitError, UnitSlave, calculated_parameter, input_, outpu
 from fmus.half_car import HALF_CAR_META
 from fmus.quarter_car import VEHICLE_META
 
-_QC_IN = ("defl", "v_s", "defl_tyre", "v_u")
-_QC_RHO = ("s-4", "s-2", "s-4", "s-2")
-_QC_K_UNITS = ("N/m", "N.s/m", "N/m", "N.s/m")
-_HC_IN = ("alpha_u", "omega_u", "alpha_s", "omega_s")
-_HC_RHO = ("1", "s2", "1", "s2", "N-2", "N-2")
-_HC_K_UNITS = ("N/rad", "N.s/rad", "N/rad", "N.s/rad")
+
+def _variables(params_cls, meta, *, rho, rho_units, index, inputs, outputs, gains):
+    """Declarations of an LQR unit, in the order of its value references.
+
+    The vehicle parameters ``params_cls`` (with ``meta``), the weights ``rho1..`` of
+    index (``index``), the measured states ``inputs`` (name, unit, description), the
+    force demands ``outputs`` (name, description; N, fed through from every input) and
+    the gains ``gains`` (name, unit, description).
+    """
+    weights = tuple(parameter(f"rho{i + 1}", w, u,
+                              f"Weight rho{i + 1} of index ({index}) (Table I)", min=0.0)
+                    for i, (w, u) in enumerate(zip(rho, rho_units)))
+    depends = tuple(name for name, _, _ in inputs)
+    return (parameters_of(params_cls, meta) + weights
+            + tuple(input_(name, unit, text) for name, unit, text in inputs)
+            + tuple(output(name, "N", text, depends=depends) for name, text in outputs)
+            + tuple(calculated_parameter(name, unit, text) for name, unit, text in gains))
 
 
-def _solve(slave, A, B, Q, R, N):
+def _gain(slave, model, params_cls, state_space, n_rho):
+    """K of ``model`` (``quarter_car`` or ``half_car``) from the slave's parameters."""
+    p = params_from(slave, params_cls)
+    A, B, _ = state_space(p)
+    rho = [getattr(slave, f"rho{i + 1}") for i in range(n_rho)]
+    try:
+        Q, N, R = model.lqr_weights(p, rho)
+    except ValueError as e:
+        raise UnitError(f"{slave.instance_name}: {e}") from None
     try:
         return lqr(A, B, Q, R, N).K
     except LqrError as e:
@@ -32,28 +51,20 @@ class LqrQuarterCar(UnitSlave):
     DESCRIPTION = ("LQR of the quarter car (Bhandari & Subramanian 2010, eqs 4, 9-11): "
                    "force demand from the measured states, K from the vehicle "
                    "parameters and the weights rho1..rho4")
-    VARIABLES = parameters_of(quarter_car.QuarterCarParams, VEHICLE_META) + tuple(
-        parameter(f"rho{i + 1}", w, u, f"Weight rho{i + 1} of index (4) (Table I)",
-                  min=0.0)
-        for i, (w, u) in enumerate(zip(quarter_car.RHO_QUARTER, _QC_RHO))) + (
-        input_("defl", "m", "Suspension deflection z_s - z_u (state x1)"),
-        input_("v_s", "m/s", "Sprung mass velocity (state x2)"),
-        input_("defl_tyre", "m", "Tyre deflection variable z_u - z_r (state x3)"),
-        input_("v_u", "m/s", "Unsprung mass velocity (state x4)"),
-        output("F_des", "N", "Demanded actuator force, positive pushing apart",
-               depends=_QC_IN),
-    ) + tuple(calculated_parameter(f"K{i + 1}", u, f"LQR gain on state x{i + 1}")
-              for i, u in enumerate(_QC_K_UNITS))
+    VARIABLES = _variables(
+        quarter_car.QuarterCarParams, VEHICLE_META, rho=quarter_car.RHO_QUARTER,
+        rho_units=("s-4", "s-2", "s-4", "s-2"), index=4,
+        inputs=(("defl", "m", "Suspension deflection z_s - z_u (state x1)"),
+                ("v_s", "m/s", "Sprung mass velocity (state x2)"),
+                ("defl_tyre", "m", "Tyre deflection variable z_u - z_r (state x3)"),
+                ("v_u", "m/s", "Unsprung mass velocity (state x4)")),
+        outputs=(("F_des", "Demanded actuator force, positive pushing apart"),),
+        gains=[(f"K{i + 1}", u, f"LQR gain on state x{i + 1}")
+               for i, u in enumerate(("N/m", "N.s/m", "N/m", "N.s/m"))])
 
     def build(self):
-        p = params_from(self, quarter_car.QuarterCarParams)
-        A, B, _ = quarter_car.paper_state_space(p)
-        rho = [getattr(self, f"rho{i + 1}") for i in range(4)]
-        try:
-            Q, N, R = quarter_car.lqr_weights(p, rho)
-        except ValueError as e:
-            raise UnitError(f"{self.instance_name}: {e}") from None
-        self.gain = _solve(self, A, B, Q, R, N)[0]
+        self.gain = _gain(self, quarter_car, quarter_car.QuarterCarParams,
+                          quarter_car.paper_state_space, 4)[0]
         for i, k in enumerate(self.gain):
             setattr(self, f"K{i + 1}", float(k))
         # plain floats: -K x on 4 scalars costs 0.4 µs, as numpy 6.5 µs (every step)
@@ -71,30 +82,21 @@ class LqrHalfCar(UnitSlave):
     DESCRIPTION = ("LQR of the half car in roll (Bhandari & Subramanian 2010, eqs 7-8): "
                    "right/left force demands from the roll states, K from the vehicle "
                    "parameters and the weights rho1..rho6")
-    VARIABLES = parameters_of(half_car.HalfCarParams, HALF_CAR_META) + tuple(
-        parameter(f"rho{i + 1}", w, u, f"Weight rho{i + 1} of index (8) (Table I)",
-                  min=0.0)
-        for i, (w, u) in enumerate(zip(half_car.RHO_HALF, _HC_RHO))) + (
-        input_("alpha_u", "rad", "Axle roll angle (state x1)"),
-        input_("omega_u", "rad/s", "Axle roll rate (state x2)"),
-        input_("alpha_s", "rad", "Body roll angle (state x3)"),
-        input_("omega_s", "rad/s", "Body roll rate (state x4)"),
-        output("F_r_des", "N", "Demanded right actuator force", depends=_HC_IN),
-        output("F_l_des", "N", "Demanded left actuator force", depends=_HC_IN),
-    ) + tuple(calculated_parameter(f"K_{side}_{i + 1}", u,
-                                   f"LQR gain of the {name} force on state x{i + 1}")
-              for side, name in (("r", "right"), ("l", "left"))
-              for i, u in enumerate(_HC_K_UNITS))
+    VARIABLES = _variables(
+        half_car.HalfCarParams, HALF_CAR_META, rho=half_car.RHO_HALF,
+        rho_units=("1", "s2", "1", "s2", "N-2", "N-2"), index=8,
+        inputs=(("alpha_u", "rad", "Axle roll angle (state x1)"),
+                ("omega_u", "rad/s", "Axle roll rate (state x2)"),
+                ("alpha_s", "rad", "Body roll angle (state x3)"),
+                ("omega_s", "rad/s", "Body roll rate (state x4)")),
+        outputs=(("F_r_des", "Demanded right actuator force"),
+                 ("F_l_des", "Demanded left actuator force")),
+        gains=[(f"K_{side}_{i + 1}", u, f"LQR gain of the {name} force on state x{i + 1}")
+               for side, name in (("r", "right"), ("l", "left"))
+               for i, u in enumerate(("N/rad", "N.s/rad", "N/rad", "N.s/rad"))])
 
     def build(self):
-        p = params_from(self, half_car.HalfCarParams)
-        A, B, _ = half_car.state_space(p)
-        rho = [getattr(self, f"rho{i + 1}") for i in range(6)]
-        try:
-            Q, N, R = half_car.lqr_weights(p, rho)
-        except ValueError as e:
-            raise UnitError(f"{self.instance_name}: {e}") from None
-        self.gain = _solve(self, A, B, Q, R, N)
+        self.gain = _gain(self, half_car, half_car.HalfCarParams, half_car.state_space, 6)
         for row, side in enumerate("rl"):
             for i, k in enumerate(self.gain[row]):
                 setattr(self, f"K_{side}_{i + 1}", float(k))
