@@ -24,7 +24,8 @@ import time
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from models import lqr, pneumatic, pressure_control, quarter_car, reservoir, road, tyre
+from models import (actuator, lqr, pneumatic, pressure_control, quarter_car, reservoir, road,
+                    tyre)
 
 STATE = ("z_s", "v_s", "z_u", "v_u", "p", "m_res", "p_filter")
 
@@ -139,7 +140,7 @@ def simulate_stepped(stop=20.0, step=1e-3, substeps=1, model=None):
     m = model or QuarterCarPneumatic()
     A, B, C, D = quarter_car.split_state_space(m.car)
     car = LinearUnit(A, B, C, D)
-    act = pneumatic.Actuator(m.pn)
+    act = actuator.Actuator(m.pn)
     ctl = pressure_control.PressureController(m.ctl, m.pn)
     res = reservoir.Reservoir(m.res)
     n = round(stop / step)
