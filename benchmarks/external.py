@@ -12,7 +12,6 @@ the very same files:
 """
 from __future__ import annotations
 
-import os
 import re
 import shutil
 import subprocess
@@ -21,23 +20,9 @@ import zipfile
 from pathlib import Path
 
 from benchmarks.timing import ROOT
+from examples.thirdparty.hosts import ecos_executable
 
 OSP_NS = "http://opensimulationplatform.com/SSP/OSPAnnotations"
-
-
-def ecos_executable() -> Path | None:
-    """ecospy's ``ecos`` command line, made executable (the wheel drops the bit), or None."""
-    try:
-        import ecospy
-    except ImportError:
-        return None
-    binaries = Path(ecospy.__file__).parent / "binaries"
-    for name in ("ecos", "proxyfmu"):
-        exe = binaries / name
-        if exe.exists() and not os.access(exe, os.X_OK):
-            exe.chmod(exe.stat().st_mode | 0o100)
-    exe = binaries / "ecos"
-    return exe if exe.exists() else None
 
 
 def osp_base_step(ssd_text: str) -> float | None:

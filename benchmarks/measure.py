@@ -14,6 +14,7 @@ from pathlib import Path
 from benchmarks import external
 from benchmarks.scaling import write_scaled
 from benchmarks.timing import ROOT, median, python_cmd, run_process
+from examples.thirdparty.hosts import ecos_executable
 
 EXAMPLES = ("quarter_car_passive", "quarter_car_lqr", "quarter_car_pneumatic",
             "half_car_passive", "half_car_lqr", "half_car_pneumatic")
@@ -97,7 +98,7 @@ def tools(stop, repeats, budget, out_dir):
         "libcosim (libcosimpy 0.0.6)": lambda: run_process(
             python_cmd("benchmarks.worker", "libcosim", ssd, "--stop", stop)),
     }
-    if external.ecos_executable() is not None:
+    if ecos_executable() is not None:
         # only PATH: the shimmed FMUs need no environment (docs/interop.md)
         others["ecos (ecospy 0.7.2)"] = lambda: run_process(
             external.ecos_cmd(ssp, stop, step), env={"PATH": "/usr/bin:/bin"})

@@ -5,7 +5,6 @@ interpreter each), so that PythonFMU FMUs never share ``sys.modules`` with pytes
 """
 from __future__ import annotations
 
-import os
 import shutil
 import subprocess
 import sys
@@ -15,6 +14,7 @@ from pathlib import Path
 import fmpy
 
 from examples.thirdparty import build as thirdparty
+from examples.thirdparty.hosts import ecos_executable
 
 NATIVE = Path(__file__).resolve().parent / "native"
 FMI_HEADERS = Path(fmpy.__file__).parent / "c-code"
@@ -216,24 +216,9 @@ def libcosim_run_ssp(ssp: str, step: float, stop: float, columns: list[str]) -> 
     return {"ok": bool(ok), "values": out}
 
 
-def ecos_cli() -> Path | None:
-    """The ``ecos`` executable of ecospy, made executable (the wheel drops the bit)."""
-    try:
-        import ecospy
-    except ImportError:
-        return None
-    binaries = Path(ecospy.__file__).parent / "binaries"
-    for name in ("ecos", "proxyfmu"):
-        exe = binaries / name
-        if exe.exists() and not os.access(exe, os.X_OK):
-            exe.chmod(exe.stat().st_mode | 0o100)
-    exe = binaries / "ecos"
-    return exe if exe.exists() else None
-
-
 def ecos_runs() -> str | None:
     """None if ``ecos`` starts, else why not (missing libtbb12, say)."""
-    exe = ecos_cli()
+    exe = ecos_executable()
     if exe is None:
         return "ecospy is not installed"
     proc = subprocess.run([str(exe), "--version"], capture_output=True, text=True)
@@ -248,7 +233,7 @@ def run_ecos(ssp: Path, step: float, stop: float, parameter_set: str | None = No
     ecos applies a component's inline parameter binding only when its ParameterSet is
     named with ``--parameterSet``.
     """
-    cmd = [str(ecos_cli()), "simulate", "--path", str(ssp), "--stepSize", repr(step),
+    cmd = [str(ecos_executable()), "simulate", "--path", str(ssp), "--stepSize", repr(step),
            "--stopTime", repr(stop), "--noParallel", "-l", "warn"]
     if parameter_set:
         cmd += ["--parameterSet", parameter_set]
