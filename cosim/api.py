@@ -126,8 +126,13 @@ def _times(system, start, stop, step):
 
 
 def _apply_params(system: System, params: dict) -> None:
-    """Merge ``component.variable = value`` overrides; the value is typed later."""
-    from . import modeldesc
+    """Merge ``component.variable = value`` overrides, typed as the FMU variable.
+
+    An override of a variable that cannot be set (an output, a calculatedParameter, a
+    constant...; :func:`cosim.inspect.settable_refusal`) is refused here, before any FMU
+    is instantiated, instead of failing inside the FMU's ``fmi2Set*``.
+    """
+    from . import inspect, modeldesc
 
     for name, value in params.items():
         comp_name, var = split_name(name)
@@ -136,7 +141,11 @@ def _apply_params(system: System, params: dict) -> None:
             raise SystemDescriptionError(f"parameter {name!r}: no component {comp_name!r} "
                                          f"(components: {', '.join(system.components)})")
         md = modeldesc.read(comp.path if comp.path is not None else comp.source)
-        comp.parameters[var] = _typed(md.variable(var, comp_name), value, name)
+        variable = md.variable(var, comp_name, wanted=("parameter", "input"))
+        refusal = inspect.settable_refusal(comp_name, variable, md)
+        if refusal is not None:
+            raise SystemDescriptionError(f"parameter override {name}={value}: {refusal}")
+        comp.parameters[var] = _typed(variable, value, name)
 
 
 def _typed(variable, value, name):
@@ -171,7 +180,7 @@ def _record_list(record, models):
         comp, var = split_name(name)
         if comp not in models:
             raise SystemDescriptionError(f"record {name!r}: no component {comp!r}")
-        v = models[comp].variable(var, comp)
+        v = models[comp].variable(var, comp, wanted=("output",))
         if v.type not in ("Real", "Integer", "Enumeration", "Boolean"):
             raise SystemDescriptionError(f"record {name!r}: {v.type} variables cannot be recorded")
         out.append((comp, var))

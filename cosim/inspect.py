@@ -123,8 +123,9 @@ def _check_connectors(comp: Component, md, report: CheckReport) -> None:
         where = f"connector {comp.name}.{c.name}"
         var = md.variables.get(c.name)
         if var is None:
+            wanted = (c.kind,) if c.kind in ("input", "output", "parameter") else ()
             report.error(SystemDescriptionError(
-                f"{where}: FMU {md.path.name} has no variable {c.name!r}"))
+                f"{where}: FMU {md.path.name} {md.no_variable(c.name, wanted)}"))
         elif c.kind in ("input", "output", "parameter", "calculatedParameter") and c.kind != var.causality:
             report.error(IncompatibleConnectionError(
                 f"{where}: kind {c.kind!r} but the FMU variable's causality is {var.causality!r}"))
@@ -137,12 +138,55 @@ def _check_connectors(comp: Component, md, report: CheckReport) -> None:
                 "make them equal or drop the connector's unit"))
 
 
+#: what a variable of each causality is, for a refusal to set it
+_NOT_SETTABLE = {
+    "output": "an output",
+    "calculatedParameter": "a calculatedParameter, computed by the FMU from its parameters",
+    "local": "a local variable",
+    "independent": "the independent variable, time",
+}
+
+
+def settable_refusal(component: str, var, md) -> str | None:
+    """Why ``var`` cannot be given a value by a parameter binding or override, or None.
+
+    FMI 2.0 (§3.2.3, the state machine of a co-simulation slave) lets a master call
+    ``fmi2Set*`` before ``fmi2ExitInitializationMode`` on variables with
+    ``variability != constant`` and ``initial`` exact or approx, and on inputs; a binding
+    (SSP 1.0 ``ssd:ParameterBinding``) or a ``--param`` is meant to *hold*, which is
+    true of parameters (fixed or tunable, ``initial="exact"``) and inputs only. An output
+    or local with ``initial`` exact/approx would take the value as a start or a guess
+    that the FMU's own equations then replace (and FMUs built on PythonFMU here refuse
+    it outright), a calculatedParameter or ``calculated`` variable is computed by the
+    FMU, and a constant or the independent variable can never be set.
+    """
+    if var.causality in ("parameter", "input") and var.variability != "constant":
+        return None
+    what = "a constant" if var.variability == "constant" else \
+        _NOT_SETTABLE.get(var.causality, f"a {var.causality} variable")
+    settable = sorted((v.name for v in md.variables.values()
+                       if v.causality in ("parameter", "input") and v.variability != "constant"),
+                      key=str.lower)
+    instead = f"; those of {component}: {modeldesc.listing(settable)}" if settable else \
+        f"; {component} has none"
+    detail = f'causality="{var.causality}" variability="{var.variability}"' + \
+        (f' initial="{var.initial}"' if var.initial else "")
+    return (f"{component}.{var.name} is {what} ({detail}): only parameters and inputs "
+            f"can be given values{instead}")
+
+
 def _check_parameters(comp: Component, md, system: System, report: CheckReport) -> None:
     for name in list(comp.parameters):
         var = md.variables.get(name)
         if var is None:
             report.warnings.append(
-                f"parameter {comp.name}.{name}: FMU {md.path.name} has no such variable; ignored")
+                f"parameter {comp.name}.{name}: FMU {md.path.name} "
+                f"{md.no_variable(name, ('parameter', 'input'))}; ignored")
+            continue
+        refusal = settable_refusal(comp.name, var, md)
+        if refusal is not None:
+            where = f" in {system.source_file}" if system.source_file else ""
+            report.error(SystemDescriptionError(f"parameter binding{where}: {refusal}"))
             continue
         unit = comp.parameter_units.get(name)
         if unit and var.type == "Real":
@@ -159,7 +203,8 @@ def _check_parameters(comp: Component, md, system: System, report: CheckReport) 
 
 # -- connections --------------------------------------------------------------------
 
-def _endpoint(end: tuple[str, str], conn: Connection, system: System, models: dict):
+def _endpoint(end: tuple[str, str], conn: Connection, system: System, models: dict,
+              is_start: bool):
     comp_name, var_name = end
     if not comp_name:
         raise SystemDescriptionError(
@@ -172,16 +217,18 @@ def _endpoint(end: tuple[str, str], conn: Connection, system: System, models: di
         raise FmuLoadError(f"connection {conn}: FMU of component {comp_name!r} could not be read")
     var = md.variables.get(var_name)
     if var is None:
-        raise SystemDescriptionError(
-            f"connection {conn}: component {comp_name!r} ({md.path.name}) has no variable {var_name!r}")
+        wanted = ("output",) if is_start else ("input",)
+        raise SystemDescriptionError(f"connection {conn}: component {comp_name!r} "
+                                     f"({md.path.name}) {md.no_variable(var_name, wanted)}")
     declared = comp.connectors.get(var_name)
     unit = var.unit or (declared.unit if declared is not None else None)
     return var, unit, md
 
 
 def _resolve_one(conn: Connection, system: System, models: dict):
-    (a, a_unit, a_md), (b, b_unit, b_md) = (_endpoint(e, conn, system, models)
-                                            for e in (conn.start, conn.end))
+    (a, a_unit, a_md), (b, b_unit, b_md) = (_endpoint(e, conn, system, models, e_start)
+                                            for e, e_start in ((conn.start, True),
+                                                               (conn.end, False)))
     if a.causality != "output" or b.causality != "input":
         raise IncompatibleConnectionError(
             f"connection {conn}: {_side(conn.start, a)} to {_side(conn.end, b)}; "

@@ -7,6 +7,7 @@ definitions and the co-simulation capability flags.
 """
 from __future__ import annotations
 
+import difflib
 import zipfile
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -55,13 +56,39 @@ class ModelDescription:
     def by_causality(self, causality: str) -> list[Variable]:
         return [v for v in self.variables.values() if v.causality == causality]
 
-    def variable(self, name: str, component: str = "") -> Variable:
-        """The variable ``name``; a one-line error naming the component if there is none."""
+    def variable(self, name: str, component: str = "", wanted=()) -> Variable:
+        """The variable ``name``; a one-line error naming the component if there is none
+        (with the closest names and the variables of the ``wanted`` causalities)."""
         try:
             return self.variables[name]
         except KeyError:
             where = f"component {component!r} ({self.path.name})" if component else str(self.path)
-            raise FmuLoadError(f"{where} has no variable {name!r}") from None
+            raise FmuLoadError(f"{where} {self.no_variable(name, wanted)}") from None
+
+    def no_variable(self, name: str, wanted=()) -> str:
+        """Words for a missing variable, saying what to write instead.
+
+        ``"has no variable 'deflx'; closest: 'defl', 'defl_rate'; its outputs: a_s, ..."``:
+        the closest names (:func:`difflib.get_close_matches`) and the variables of the
+        causalities the use needs (``wanted``, e.g. ``("output",)`` for a connection start).
+        """
+        text = f"has no variable {name!r}"
+        close = difflib.get_close_matches(name, list(self.variables), n=3, cutoff=0.6)
+        if close:
+            text += "; closest: " + ", ".join(repr(c) for c in close)
+        if wanted:
+            label = " and ".join(f"{c}s" for c in wanted)
+            names = sorted((v.name for v in self.variables.values() if v.causality in wanted),
+                           key=str.lower)
+            text += f"; its {label}: {listing(names)}" if names else f"; it has no {label}"
+        return text
+
+
+def listing(names, limit: int = 12) -> str:
+    """``a, b, c`` or, past ``limit`` names, ``a, b, ... (n more)``: one line for a message."""
+    names = list(names)
+    head = ", ".join(names[:limit])
+    return head + (f", ... ({len(names) - limit} more)" if len(names) > limit else "")
 
 
 def read(path: str | Path) -> ModelDescription:

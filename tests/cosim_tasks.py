@@ -88,12 +88,14 @@ def failing(fmu, csv, fail_at, stop, step):
     return None, None
 
 
-def write_system(fmu, path, kind="chain", stop=0.01, step=0.001, fail_at=None):
-    """Write a test system to ``path`` (.ssd) for the command-line tests."""
+def write_system(fmu, path, kind="chain", stop=0.01, step=0.001, fail_at=None, bind=None):
+    """Write a test system to ``path`` (.ssd) for the command-line tests; ``bind``: more
+    bindings of ``gain``."""
     s = System(kind)
     s.stop_time, s.step = stop, step
     s.add_component("src", fmu)
     params = {"a": 2.0} if fail_at is None else {"a": 2.0, "fail_at": fail_at}
+    params.update(bind or {})
     s.add_component("gain", fmu, parameters=params)
     if kind == "chain":
         s.connect("src.ramp", "gain.u")

@@ -4,10 +4,12 @@
 just a hand-written ``modelDescription.xml`` (fmpy reads them like any FMU).
 """
 import zipfile
+from pathlib import Path
 
 import pytest
 
-from cosim import inspect, ssp
+import cosim
+from cosim import api, inspect, ssp
 from cosim.errors import FmuLoadError, IncompatibleConnectionError, SystemDescriptionError
 from cosim.system import System, Unit
 
@@ -19,12 +21,16 @@ UNITS = ('<Unit name="mm"><BaseUnit m="1" factor="0.001"/></Unit>'
 
 
 def make_fmu(path, name, variables, units=UNITS, can_state=False):
-    """A description-only FMU; ``variables`` are (name, causality, type, unit, start)."""
+    """A description-only FMU; ``variables`` are (name, causality, type, unit, start) and
+    optionally a variability (default: by causality and type)."""
     sv, outputs = [], []
-    for i, (n, causality, type_, unit, start) in enumerate(variables, 1):
+    for i, (n, causality, type_, unit, start, *variability) in enumerate(variables, 1):
         attrs = (f' unit="{unit}"' if unit else "") + (f' start="{start}"' if start is not None else "")
-        variability = "tunable" if causality == "parameter" else "continuous" if type_ == "Real" else "discrete"
-        initial = ' initial="exact"' if causality == "parameter" else ""
+        variability = variability[0] if variability else {
+            "parameter": "tunable", "calculatedParameter": "fixed"}.get(
+            causality, "continuous" if type_ == "Real" else "discrete")
+        initial = {"parameter": ' initial="exact"', "calculatedParameter": ' initial="calculated"'
+                   }.get(causality, "")
         sv.append(f'<ScalarVariable name="{n}" valueReference="{i}" causality="{causality}" '
                   f'variability="{variability}"{initial}><{type_}{attrs}/></ScalarVariable>')
         if causality == "output":
@@ -176,3 +182,132 @@ def test_export_ssp_is_read_by_fmpy_with_fmus_inside(fmus, tmp_path):
     again = ssp.read(out)
     assert again.components["s"].connectors["y_mm"].unit == "mm" and "mm" in again.units
     assert inspect.resolve(again).connections[0].factor == pytest.approx(0.002)
+
+
+# -- what can be given a value: bindings, overrides; misspelt names -----------------
+
+ROOT = Path(__file__).resolve().parent.parent
+needs_fmus = pytest.mark.skipif(not (ROOT / "build" / "fmus" / "QuarterCar.fmu").exists(),
+                                reason="run `cosim build` first (build/fmus)")
+
+
+@pytest.fixture
+def no_instantiation(monkeypatch):
+    """Fail the test if :func:`cosim.simulate` gets as far as creating the slaves."""
+    class Refuse:
+        def __init__(self, *args):
+            raise AssertionError("an FMU was to be instantiated")
+    monkeypatch.setattr(api, "_Slaves", Refuse)
+
+
+@pytest.fixture
+def settable(tmp_path):
+    """One FMU with a variable of every causality, and a constant."""
+    make_fmu(tmp_path / "P.fmu", "P", [
+        ("k", "parameter", "Real", "m", "1"), ("u", "input", "Real", None, "0"),
+        ("y", "output", "Real", None, None), ("c", "calculatedParameter", "Real", None, None),
+        ("l", "local", "Real", None, "0"), ("pi", "output", "Real", None, "3.14", "constant"),
+        ("time", "independent", "Real", "s", None)])
+    s = System("t")
+    s.add_component("p", str(tmp_path / "P.fmu"))
+    return s
+
+
+NOT_SETTABLE = [("y", "an output", 'causality="output" variability="continuous"'),
+                ("c", "a calculatedParameter", 'causality="calculatedParameter" '
+                 'variability="fixed" initial="calculated"'),
+                ("l", "a local variable", 'causality="local"'),
+                ("pi", "a constant", 'causality="output" variability="constant"'),
+                ("time", "the independent variable", 'causality="independent"')]
+
+
+@pytest.mark.parametrize("name, what, attrs", NOT_SETTABLE)
+def test_binding_of_a_variable_that_cannot_be_set_is_refused(settable, name, what, attrs):
+    settable.components["p"].parameters[name] = 1.0
+    r = inspect.resolve(settable)
+    assert len(r.errors) == 1 and "\n" not in r.errors[0]
+    assert r.errors[0].startswith(f"parameter binding: p.{name} is {what}")
+    assert attrs in r.errors[0]
+    assert r.errors[0].endswith("only parameters and inputs can be given values; those of p: k, u")
+    with pytest.raises(SystemDescriptionError):
+        r.raise_if_errors()
+    assert f"error: parameter binding: p.{name}" in inspect.check_text(r)
+
+
+@pytest.mark.parametrize("name, what, attrs", NOT_SETTABLE)
+def test_override_that_cannot_be_set_is_refused_before_instantiation(
+        settable, no_instantiation, name, what, attrs):
+    with pytest.raises(SystemDescriptionError) as exc:
+        cosim.simulate(settable, stop=0.01, step=0.001, params={f"p.{name}": "2"})
+    msg = str(exc.value)
+    assert msg.startswith(f"parameter override p.{name}=2: p.{name} is {what}")
+    assert attrs in msg and msg.endswith("those of p: k, u")
+    assert name not in settable.components["p"].parameters  # the caller's system untouched
+
+
+def test_binding_of_an_output_in_an_ssd_is_refused_naming_the_file(
+        settable, no_instantiation, tmp_path):
+    settable.components["p"].parameters["y"] = 1.0
+    ssd = ssp.write(settable, tmp_path / "bound.ssd")
+    r = inspect.resolve(ssp.read(ssd))
+    assert r.errors == [f"parameter binding in {ssd.resolve()}: p.y is an output "
+                        '(causality="output" variability="continuous" initial="calculated"): '
+                        "only parameters and inputs can be given values; those of p: k, u"]
+    with pytest.raises(SystemDescriptionError, match="parameter binding in .*bound.ssd: p.y"):
+        cosim.simulate(ssd, stop=0.01, step=0.001)
+
+
+@needs_fmus
+@pytest.mark.parametrize("ssd, name, fragments", [
+    ("quarter_car_passive.ssd", "car.a_s",
+     ["car.a_s is an output", 'initial="calculated"',
+      "those of car: bs, F_act, F_tyre, ks, Ms, Mu"]),
+    ("quarter_car_lqr.ssd", "lqr.K1",
+     ["lqr.K1 is a calculatedParameter, computed by the FMU", 'causality="calculatedParameter"',
+      "those of lqr: bs, defl,"]),
+])
+def test_override_of_our_fmus_output_or_calculated_parameter_refused(
+        no_instantiation, ssd, name, fragments):
+    # only model descriptions are read: the FMUs never load in this process
+    with pytest.raises(SystemDescriptionError) as exc:
+        cosim.simulate(ROOT / "examples" / ssd, stop=0.01, params={name: 1.0})
+    assert str(exc.value).startswith(f"parameter override {name}=1.0: ")
+    for fragment in fragments:
+        assert fragment in str(exc.value)
+
+
+@pytest.mark.parametrize("start, end, fragments", [
+    ("s.y_mmm", "d.u_m", ["has no variable 'y_mmm'", "closest: 'y_mm'",
+                          "its outputs: flag, y_bare, y_degC, y_mm, y_N"]),
+    ("s.y_mm", "d.u_mm", ["has no variable 'u_mm'", "closest: 'u_m'",
+                          "its inputs: u_bare, u_int, u_K, u_m"]),
+])
+def test_misspelt_connection_end_gets_the_closest_names(fmus, start, end, fragments):
+    r = inspect.resolve(system(fmus, (start, end)))
+    assert len(r.errors) == 1 and "\n" not in r.errors[0]
+    for fragment in fragments:
+        assert fragment in r.errors[0]
+
+
+def test_misspelt_binding_warns_with_the_closest_names(fmus):
+    s = system(fmus)
+    s.components["d"].parameters["kk"] = 1.0
+    r = inspect.resolve(s)
+    assert r.ok
+    (w,) = [w for w in r.warnings if w.startswith("parameter")]
+    assert w == ("parameter d.kk: FMU D.fmu has no variable 'kk'; closest: 'k'; its parameters "
+                 "and inputs: k, u_bare, u_int, u_K, u_m; ignored")
+
+
+@pytest.mark.filterwarnings("ignore::cosim.CosimWarning")  # the unconnected inputs
+@pytest.mark.parametrize("kw, fragments", [
+    ({"params": {"d.kk": 1}}, ["component 'd' (D.fmu) has no variable 'kk'", "closest: 'k'",
+                               "its parameters and inputs: k, u_bare"]),
+    ({"record": ["d.yy"]}, ["component 'd' (D.fmu) has no variable 'yy'", "closest: 'y'",
+                            "its outputs: y"]),
+])
+def test_misspelt_override_or_record_gets_the_closest_names(fmus, no_instantiation, kw, fragments):
+    with pytest.raises(FmuLoadError) as exc:
+        cosim.simulate(system(fmus, ("s.y_mm", "d.u_m")), stop=0.01, step=0.001, **kw)
+    for fragment in fragments:
+        assert fragment in str(exc.value)

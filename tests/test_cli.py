@@ -49,6 +49,8 @@ def systems(tmp_path_factory):
         out[kind] = run_fresh("tests.cosim_tasks:write_system", fmu, str(d / f"{kind}.ssd"), kind)
     out["failing"] = run_fresh("tests.cosim_tasks:write_system", fmu, str(d / "failing.ssd"),
                                "chain", fail_at=0.0045)
+    out["bound_output"] = run_fresh("tests.cosim_tasks:write_system", fmu,
+                                    str(d / "bound_output.ssd"), "chain", bind={"y": 1.0})
     (d / "sub").mkdir()
     (d / "sub" / "missing.ssd").write_text(MISSING_FMU_SSD)
     out["missing"] = str(d / "sub" / "missing.ssd")
@@ -69,6 +71,14 @@ def test_run_writes_csv_sidecar_and_plot(systems, tmp_path):
     assert out.with_suffix(".json").exists()
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert "cosim: warning: input src.u is not connected" in proc.stderr
+
+
+def test_refused_binding_stops_the_run_before_it_starts(systems, tmp_path):
+    out = tmp_path / "r.csv"
+    assert_user_error(cosim("run", systems["bound_output"], "--out", out), "gain.y is an output")
+    assert not out.exists() and not out.with_suffix(".json").exists()
+    check = cosim("check", systems["bound_output"])
+    assert "error: parameter binding in" in check.stdout and check.stdout.endswith("1 error(s)\n")
 
 
 def test_info_check_and_export_then_run_the_archive(systems, tmp_path):
@@ -104,6 +114,18 @@ def test_info_check_and_export_then_run_the_archive(systems, tmp_path):
     (["check", "{out_to_out}"], ["gain.y", "output"]),
     (["run", "{failing}"], ["'gain'", "t = 0.004 s", "fmi2DoStep"]),
     (["run", "{chain}", "--param", "gain.a=nan"], ["'gain'", "fmi2DoStep", "parameter a is NaN"]),
+    (["run", "{chain}", "--param", "gain.y=1"],
+     ["parameter override gain.y=1: gain.y is an output", 'causality="output"',
+      "only parameters and inputs can be given values; those of gain: a, b, fail_at, ramp0, "
+      "slope, u"]),
+    (["run", "{chain}", "--param", "gain.fail_att=1"],
+     ["'gain'", "no variable 'fail_att'", "closest: 'fail_at'", "its parameters and inputs: a,"]),
+    (["run", "{chain}", "--record", "gain.rampp"],
+     ["no variable 'rampp'", "closest: 'ramp'", "its outputs: last_h, n_steps, positive, ramp"]),
+    (["run", "{bound_output}"], ["parameter binding in", "bound_output.ssd: gain.y is an output",
+                                 "those of gain: a, b, fail_at, ramp0, slope, u"]),
+    (["check", "{bound_output}"], ["parameter binding in", "bound_output.ssd: gain.y is an output",
+                                   "those of gain: a, b, fail_at, ramp0, slope, u"]),
     (["info", "{dir}/nope.fmu"], ["nope.fmu"]),
     (["export", "{chain}", "--out", "{dir}/x.zip"], [".ssp"]),
     (["frobnicate"], ["frobnicate"]),
