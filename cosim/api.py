@@ -6,13 +6,15 @@
     res.units["car.a_s"]    # "m/s2"
 
 A system can be built in code with :class:`cosim.System` and written with
-:func:`cosim.ssp.write` (``.ssd`` or, by suffix, ``.ssp`` with the FMUs inside).
+:func:`cosim.save` (``.ssd`` or, by suffix, ``.ssp`` with the FMUs inside).
 """
 from __future__ import annotations
 
 import copy
 import hashlib
+import importlib.metadata
 import platform
+import sys
 import tempfile
 import shutil
 import warnings
@@ -59,6 +61,19 @@ def load(path: str | Path, parameter_sets=()) -> System:
     return ssp.read(path, parameter_sets)
 
 
+def save(system: System, path: str | Path) -> Path:
+    """Write ``system`` as SSP 1.0: an ``.ssd`` (FMU sources relative to it) or, by
+    suffix, an ``.ssp`` archive with the FMUs inside; validated against the SSP XSD.
+
+    The inverse of :func:`load`. It writes the system as it is; ``cosim export``
+    (:func:`cosim.inspect.export_ssp`) also checks an ``.ssd`` against its FMUs and
+    declares every connected variable's type and unit, which some other tools need.
+    """
+    from . import ssp
+
+    return ssp.write(system, path)
+
+
 def simulate(system_or_path, stop=None, step=None, params=None, record=None,
              algorithm="gauss-seidel", out=None, progress=False, *, start=None,
              observers=(), rtol=1e-10, atol=1e-12, max_iter=100) -> Results:
@@ -84,6 +99,7 @@ def simulate(system_or_path, stop=None, step=None, params=None, record=None,
     from . import inspect
 
     system = load(system_or_path) if not isinstance(system_or_path, System) else system_or_path
+    identity = _identity(system_or_path, system)  # as given, before overrides and units
     system = copy.deepcopy(system)  # overrides must not leak into the caller's system
     inspect.resolve(system, algorithm).raise_if_errors()  # missing FMUs etc. first
     _apply_params(system, params or {})
@@ -96,7 +112,10 @@ def simulate(system_or_path, stop=None, step=None, params=None, record=None,
     parameters = {name: {k: v for k, v in comp.parameters.items() if k in models[name].variables}
                   for name, comp in system.components.items()}
     recorded = _record_list(record, models)
-    meta = _provenance(system, models, start, stop, step, algorithm, parameters)
+    overrides = {name: system.components[c].parameters[v]
+                 for name, (c, v) in ((n, split_name(n)) for n in params or {})}
+    meta = _provenance(system, identity, models, start, stop, step, algorithm, parameters,
+                       overrides)
     memory = MemoryRecorder()
     extra = [CsvRecorder(out)] if out is not None else []
     if progress:
@@ -187,18 +206,56 @@ def _record_list(record, models):
     return out
 
 
-def _provenance(system, models, start, stop, step, algorithm, parameters) -> dict:
-    import fmpy
-
+def _identity(given, system: System) -> dict:
+    """Which system ran: its file and the file's sha256, or for a system built in code
+    (no file) the sha256 of its canonical SSD (:func:`cosim.sspwrite.to_bytes`, with the
+    component sources as given), or None and why."""
+    if not isinstance(given, System):
+        path = Path(given).resolve()  # the .ssd, or the .ssp archive itself
+        return {"file": str(path), "sha256": hashlib.sha256(path.read_bytes()).hexdigest(),
+                "sha256_of": "file"}
     src = system.source_file
-    digest = hashlib.sha256(Path(src).read_bytes()).hexdigest() if src and Path(src).is_file() else None
+    if src is not None and Path(src).is_file():
+        return {"file": str(src), "sha256": hashlib.sha256(Path(src).read_bytes()).hexdigest(),
+                "sha256_of": "file"}
+    from .sspwrite import to_bytes
+
+    try:
+        ssd = to_bytes(system, {c.name: c.source for c in system.components.values()})
+    except Exception as exc:  # noqa: BLE001 - an unwritable system still runs
+        return {"file": None, "sha256": None,
+                "sha256_of": f"none: not writable as SSD ({str(exc).splitlines()[0]})"}
+    return {"file": None, "sha256": hashlib.sha256(ssd).hexdigest(), "sha256_of": "ssd"}
+
+
+def _version(dist: str) -> str | None:
+    """The version of ``dist`` as imported, else as installed, else None (no import)."""
+    version = getattr(sys.modules.get(dist), "__version__", None)
+    if version is not None:
+        return str(version)
+    try:
+        return importlib.metadata.version(dist)
+    except importlib.metadata.PackageNotFoundError:
+        return None
+
+
+def _provenance(system, identity, models, start, stop, step, algorithm, parameters,
+                overrides) -> dict:
+    """The run's description for the CSV sidecar: what ran, with what, on what.
+
+    ``parameters`` are those IN EFFECT, per component: the SSD's bindings merged with the
+    overrides, in the FMU variable's unit, exactly as set before initialization;
+    ``overrides`` are the ``params`` of the call (typed), a subset of them.
+    """
     return {
-        "system": {"name": system.name, "file": str(src) if src else None, "sha256": digest},
+        "system": {"name": system.name, **identity},
         "fmus": {n: {"path": str(md.path), "guid": md.guid} for n, md in models.items()},
         "rates": {n: str(c.rate) for n, c in system.components.items()},
         "start": start, "stop": stop, "step": step, "algorithm": algorithm,
         "parameters": parameters,
-        "versions": {"python": platform.python_version(), "fmpy": fmpy.__version__,
+        "overrides": overrides,
+        "versions": {"python": platform.python_version(),
+                     **{d: _version(d) for d in ("fmpy", "numpy", "scipy", "lxml", "pythonfmu")},
                      "cosim": __version__},
     }
 
@@ -239,4 +296,4 @@ class _Slaves:
         return False
 
 
-__all__ = ["Results", "load", "simulate", "CosimWarning", "CosimError"]
+__all__ = ["Results", "load", "save", "simulate", "CosimWarning", "CosimError"]

@@ -109,4 +109,9 @@ def test_fmu_error_names_component_and_time_and_keeps_the_csv_so_far(fmu, tmp_pa
     sidecar = json.loads(csv.with_suffix(".json").read_text())
     assert sidecar["status"] == "failed" and "integ" in sidecar["error"]
     assert sidecar["columns"]["time"] == "s" and sidecar["step"] == H
-    assert sidecar["algorithm"] == "gauss-seidel" and set(sidecar["versions"]) == {"python", "fmpy", "cosim"}
+    assert sidecar["algorithm"] == "gauss-seidel"
+    assert set(sidecar["versions"]) == {"python", "fmpy", "numpy", "scipy", "lxml", "pythonfmu", "cosim"}
+    # a system built in code: no file, the sha256 of its canonical SSD
+    assert sidecar["system"]["file"] is None and sidecar["system"]["sha256_of"] == "ssd"
+    assert len(sidecar["system"]["sha256"]) == 64
+    assert sidecar["parameters"]["integ"] == {"fail_at": 0.0055} and sidecar["overrides"] == {}

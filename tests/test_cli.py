@@ -4,12 +4,17 @@ Each command runs in its own interpreter (``python -m cosim``), so the FMUs neve
 in the test process.
 """
 import csv
+import hashlib
+import importlib.metadata
+import json
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
+from cosim import __version__ as cosim_version
 from tests.fresh import ROOT, run_fresh
 from tests.testfmus import build
 
@@ -79,6 +84,25 @@ def test_refused_binding_stops_the_run_before_it_starts(systems, tmp_path):
     assert not out.exists() and not out.with_suffix(".json").exists()
     check = cosim("check", systems["bound_output"])
     assert "error: parameter binding in" in check.stdout and check.stdout.endswith("1 error(s)\n")
+
+
+def test_run_sidecar_records_provenance(systems, tmp_path):
+    out = tmp_path / "r.csv"
+    proc = cosim("run", systems["chain"], "--out", out, "--param", "gain.a=3", "--stop", "0.002")
+    assert proc.returncode == 0, proc.stderr
+    meta = json.loads(out.with_suffix(".json").read_text())
+    ssd = systems["chain"]
+    assert meta["system"] == {"name": "chain", "file": str(Path(ssd).resolve()),
+                              "sha256": hashlib.sha256(Path(ssd).read_bytes()).hexdigest(),
+                              "sha256_of": "file"}
+    # in effect: the SSD binds gain.a = 2, the override wins, typed as the FMU's Real
+    assert meta["parameters"] == {"src": {}, "gain": {"a": 3.0}}
+    assert meta["overrides"] == {"gain.a": 3.0}
+    versions = meta["versions"]
+    assert set(versions) == {"python", "fmpy", "numpy", "scipy", "lxml", "pythonfmu", "cosim"}
+    for dist in ("fmpy", "numpy", "scipy", "lxml", "pythonfmu"):  # installed, not imported here
+        assert versions[dist] == importlib.metadata.version(dist)
+    assert versions["cosim"] == cosim_version
 
 
 def test_info_check_and_export_then_run_the_archive(systems, tmp_path):

@@ -199,3 +199,35 @@ def test_example_resolves_against_built_fmus(name):
     report = inspect.resolve(s)
     assert report.errors == []
     assert not [w for w in report.warnings if w.startswith("input")]
+
+
+def test_save_is_the_public_writer(tmp_path):
+    import cosim
+
+    s = sample(tmp_path)
+    assert "save" in cosim.__all__
+    same(s, cosim.load(cosim.save(s, tmp_path / "sys" / "t.ssd")))
+    same(s, cosim.load(cosim.save(s, tmp_path / "t.ssp")))
+
+
+def test_system_built_in_code_is_identified_by_the_sha256_of_its_canonical_ssd(tmp_path):
+    import hashlib
+
+    from cosim import api, sspwrite
+
+    s = sample(tmp_path)
+    ident = api._identity(s, s)
+    ssd = sspwrite.to_bytes(s, {c.name: c.source for c in s.components.values()})
+    assert ident == {"file": None, "sha256": hashlib.sha256(ssd).hexdigest(), "sha256_of": "ssd"}
+    assert api._identity(sample(tmp_path), sample(tmp_path))["sha256"] == ident["sha256"]
+    s.components["a"].parameters["x"] = 0.2
+    assert api._identity(s, s)["sha256"] != ident["sha256"]
+    s.components["a"].parameters["x"] = object()  # not writable: no hash, and why
+    ident = api._identity(s, s)
+    assert ident["sha256"] is None and ident["sha256_of"].startswith("none: not writable as SSD")
+    # a file: the file's own bytes (an .ssp: the archive)
+    for name in ("t.ssd", "t.ssp"):
+        path = ssp.write(sample(tmp_path), tmp_path / name)
+        ident = api._identity(str(path), ssp.read(path))
+        assert ident == {"file": str(path.resolve()), "sha256_of": "file",
+                         "sha256": hashlib.sha256(path.read_bytes()).hexdigest()}
