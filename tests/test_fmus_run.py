@@ -240,7 +240,7 @@ def test_actuator_1_5_10_ms_against_solve_ivp(fmu_dir, case):
         rows, x = np.array(rows), ref(np.array(t))
         p, p_ref = rows[:, 0], x[:, 0]
         err = np.abs(p - p_ref)
-        # the bound of models/pneumatic.py's Actuator docstring
+        # the bound of models/actuator.py's Actuator docstring
         assert np.all(err <= 1e-7 * p_ref + 0.1), (case, h, err.max())
         assert np.ptp(p_ref) > 2e5, case                  # it really filled and vented
         # the force is the pressure about the preload times the area (docs/interfaces.md)
