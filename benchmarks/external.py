@@ -71,7 +71,13 @@ def export(ssd: Path, out_dir: Path) -> Path:
     return ssp
 
 
-def ecos_cmd(ssp: Path, stop: float, step: float) -> list[str]:
-    """``ecos simulate`` of the .ssp: single-threaded, no CSV, warnings only."""
+def ecos_cmd(ssp: Path, stop: float, step: float, parameter_set: str = "road") -> list[str]:
+    """``ecos simulate`` of the .ssp: single-threaded, no CSV, warnings only.
+
+    ecos applies the inline bindings of the one ``ssv:ParameterSet`` named on its command
+    line (docs/interop.md): the road's, so it runs the same bump as the other masters.
+    The reservoir's set (``m_dot_2 = 0``) is its input's default anyway.
+    """
     return [str(ecos_executable()), "simulate", "--path", str(ssp), "--stepSize", repr(step),
-            "--stopTime", repr(stop), "--noParallel", "--noCsv", "-l", "warn"]
+            "--stopTime", repr(stop), "--noParallel", "--noCsv", "-l", "warn",
+            "--parameterSet", parameter_set]
