@@ -154,13 +154,8 @@ class FixedStepAlgorithm:
 
     # -- set-up ----------------------------------------------------------------------
     def _set_rates(self, rates):
-        r = {c: Fraction(rates.get(c, 1)) for c in self.slaves}
-        for c, rate in r.items():
-            if rate <= 0 or (rate.numerator != 1 and rate.denominator != 1):
-                raise SystemDescriptionError(f"component {c!r}: rate {rate} must be n or 1/n")
-        self.ticks_per_step = math.lcm(*(q.denominator for q in r.values())) if r else 1
-        self.period = {c: int(q * self.ticks_per_step) for c, q in r.items()}
-        self._cycle = math.lcm(*self.period.values()) if r else 1
+        self.ticks_per_step, self.period = _periods({c: rates.get(c, 1) for c in self.slaves})
+        self._cycle = math.lcm(*self.period.values()) if self.period else 1
 
     def _allocate(self):
         """Give every read variable a slot of ``y``; a get batch's Reals are contiguous."""
@@ -245,8 +240,7 @@ class FixedStepAlgorithm:
             raise SystemDescriptionError(f"stop time {stop!r}: must be after the start time {start!r}")
         self.start, self.stop, self.time = float(start), float(stop), float(start)
         self._delta = self.step_size / self.ticks_per_step
-        n = (self.stop - self.start) / self._delta
-        self._ticks = round(n) if abs(n - round(n)) < 1e-9 * max(1.0, n) else math.floor(n)
+        self._ticks = _whole_ticks(self.start, self.stop, self._delta)
         self._tick = 0
         full = self._compile(self.schedule, set(self.slaves), jacobi=False)
         for name, slave in self.slaves.items():
@@ -308,12 +302,8 @@ class FixedStepAlgorithm:
 
     def _behind(self):
         """(slave, last communication point) of the components not yet at the stop time."""
-        behind = []
-        for c, p in self.period.items():
-            last = self.start + (self._ticks // p) * p * self._delta
-            if self.stop - last > 1e-9 * self._delta:
-                behind.append((self.slaves[c], last))
-        return behind
+        return [(self.slaves[c], last) for c, last in
+                _last_points(self.period, self._ticks, self.start, self.stop, self._delta)]
 
     def _finish(self):
         """Bring every component to exactly the stop time with one shortened step."""
@@ -363,3 +353,41 @@ def _flatten(ops):
             yield from op.ops
         else:
             yield op
+
+
+def _periods(rates: dict) -> tuple[int, dict]:
+    """Micro-ticks per base step and each component's period in micro-ticks."""
+    r = {c: Fraction(rate) for c, rate in rates.items()}
+    for c, rate in r.items():
+        if rate <= 0 or (rate.numerator != 1 and rate.denominator != 1):
+            raise SystemDescriptionError(f"component {c!r}: rate {rate} must be n or 1/n")
+    ticks_per_step = math.lcm(*(q.denominator for q in r.values())) if r else 1
+    return ticks_per_step, {c: int(q * ticks_per_step) for c, q in r.items()}
+
+
+def _whole_ticks(start: float, stop: float, delta: float) -> int:
+    """Whole micro-ticks from start to stop (a rounding error short of one counts)."""
+    n = (stop - start) / delta
+    return round(n) if abs(n - round(n)) < 1e-9 * max(1.0, n) else math.floor(n)
+
+
+def _last_points(period: dict, ticks: int, start: float, stop: float, delta: float) -> list:
+    """(component, last full communication point) of those whose last step is shortened."""
+    out = []
+    for c, p in period.items():
+        last = start + (ticks // p) * p * delta
+        if stop - last > 1e-9 * delta:
+            out.append((c, last))
+    return out
+
+
+def shortened_last_step(rates: dict, start: float, stop: float, step: float) -> dict:
+    """``{component: last full communication point}`` for the components whose last step
+    is shortened to end exactly at ``stop`` (a variable communication step, which an FMU
+    must declare it can handle: ``canHandleVariableCommunicationStepSize``).
+
+    ``rates`` maps every component to its rate (1, n or 1/n of the base ``step``).
+    """
+    ticks_per_step, period = _periods(rates)
+    delta = step / ticks_per_step
+    return dict(_last_points(period, _whole_ticks(start, stop, delta), start, stop, delta))

@@ -106,9 +106,9 @@ def simulate(system_or_path, stop=None, step=None, params=None, record=None,
     start, stop, step = _times(system, start, stop, step)
     report = inspect.resolve(system, algorithm)  # again: the overrides count as bindings
     report.raise_if_errors()
-    for w in report.warnings:
-        warnings.warn(w, CosimWarning, stacklevel=2)
     models = report.models
+    for w in report.warnings + inspect.variable_step_needs(system, models, start, stop, step):
+        warnings.warn(w, CosimWarning, stacklevel=2)
     parameters = {name: {k: v for k, v in comp.parameters.items() if k in models[name].variables}
                   for name, comp in system.components.items()}
     recorded = _record_list(record, models)

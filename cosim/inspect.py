@@ -332,26 +332,54 @@ def check_text(report: CheckReport) -> str:
     return "\n".join(lines)
 
 
+def variable_step_needs(system: System, models: dict, start=None, stop=None, step=None) -> list[str]:
+    """Why a component would be stepped with a step it did not declare it can take.
+
+    The fixed-step master steps every component at a constant step (its rate times the
+    base step) except the last, which is shortened to end exactly at the stop time when
+    the stop time is not a multiple of the component's step: an FMU without
+    ``canHandleVariableCommunicationStepSize`` would be asked for a variable step there.
+    One message per such component, for the run from ``start`` to ``stop`` at ``step``
+    (the system's DefaultExperiment where not given).
+    """
+    from .algorithm import shortened_last_step
+
+    start = system.start_time if start is None else start
+    stop = system.stop_time if stop is None else stop
+    step = system.step if step is None else step
+    if stop is None or step is None or not stop > start or not step > 0:
+        return []
+    short = shortened_last_step({n: c.rate for n, c in system.components.items()},
+                                start, stop, step)
+    return [f"component {name!r}: FMU {models[name].path.name} does not declare "
+            f"canHandleVariableCommunicationStepSize, but its last step, from {last:.9g} s, is "
+            f"shortened to end at the stop time {stop:.9g} s; choose a stop time that is a "
+            f"multiple of its step ({float(system.components[name].rate) * step:.9g} s)"
+            for name, last in short.items()
+            if name in models and not models[name].can_handle_variable_step]
+
+
 def _capabilities(report: CheckReport) -> list[str]:
     """What the algorithm needs of each FMU, and what it does without it."""
-    rates = {c.rate for c in report.system.components.values()}
+    system = report.system
+    short = {}
+    if system.stop_time is not None and system.step is not None and system.stop_time > system.start_time:
+        from .algorithm import shortened_last_step
+        short = shortened_last_step({n: c.rate for n, c in system.components.items()},
+                                    system.start_time, system.stop_time, system.step)
     lines = ["capabilities:"]
     for name, md in report.models.items():
-        rate = report.system.components[name].rate
-        need_var = len(rates) > 1 or report.system.step is None
+        rate = system.components[name].rate
         var = _yn(md.can_handle_variable_step)
-        state = _yn(md.can_get_and_set_state)
-        lines.append(f"  {name:<14} rate {str(rate):<4} canHandleVariableCommunicationStepSize {var}"
-                     f"{' (needed: multi-rate or variable step)' if need_var and var == 'no' else ''}"
-                     f", canGetAndSetFMUstate {state}")
-    no_state = [n for n, md in report.models.items() if not md.can_get_and_set_state]
-    if no_state:
-        lines.append(f"  algebraic loops through {', '.join(no_state)} are iterated without "
-                     "rollback (no canGetAndSetFMUstate): the loop is solved on the step's "
-                     "outputs, not by re-doing the step")
-    else:
-        lines.append(f"  algebraic loops ({report.algorithm}) can be iterated with rollback "
-                     "(all FMUs can get and set their state)")
+        need = " (needed: its last step is shortened to the stop time)" \
+            if name in short and var == "no" else ""
+        lines.append(f"  {name:<14} rate {str(rate):<4} canHandleVariableCommunicationStepSize "
+                     f"{var}{need}, canGetAndSetFMUstate {_yn(md.can_get_and_set_state)}")
+    lines.append("  every step but a shortened last one is constant: "
+                 "canHandleVariableCommunicationStepSize is needed only there")
+    lines.append("  algebraic loops are solved at the communication point by repeated set/get "
+                 "of their feedthrough outputs; no step is redone, so canGetAndSetFMUstate "
+                 "is not needed")
     return lines
 
 

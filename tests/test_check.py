@@ -3,7 +3,9 @@
 ``resolve`` reads only model descriptions, so these tests use FMU archives that hold
 just a hand-written ``modelDescription.xml`` (fmpy reads them like any FMU).
 """
+import warnings
 import zipfile
+from fractions import Fraction
 from pathlib import Path
 
 import pytest
@@ -20,7 +22,7 @@ UNITS = ('<Unit name="mm"><BaseUnit m="1" factor="0.001"/></Unit>'
          '<Unit name="K"><BaseUnit K="1"/></Unit>')
 
 
-def make_fmu(path, name, variables, units=UNITS, can_state=False):
+def make_fmu(path, name, variables, units=UNITS, can_state=False, can_vary=True):
     """A description-only FMU; ``variables`` are (name, causality, type, unit, start) and
     optionally a variability (default: by causality and type)."""
     sv, outputs = [], []
@@ -37,7 +39,7 @@ def make_fmu(path, name, variables, units=UNITS, can_state=False):
             outputs.append(f'<Unknown index="{i}"/>')
     xml = (f'<?xml version="1.0" encoding="UTF-8"?><fmiModelDescription fmiVersion="2.0" '
            f'modelName="{name}" guid="{{0}}"><CoSimulation modelIdentifier="{name}" '
-           f'canHandleVariableCommunicationStepSize="true" '
+           f'canHandleVariableCommunicationStepSize="{"true" if can_vary else "false"}" '
            f'canGetAndSetFMUstate="{"true" if can_state else "false"}"/>'
            + (f"<UnitDefinitions>{units}</UnitDefinitions>" if units else "")
            + f'<ModelVariables>{"".join(sv)}</ModelVariables><ModelStructure><Outputs>'
@@ -159,7 +161,31 @@ def test_check_text_lists_conversion_and_capabilities(fmus):
     assert "s.y_mm -> d.u_m  output -> input  Real  mm -> m" in text
     assert "x 0.001" in text
     assert "canHandleVariableCommunicationStepSize yes" in text
-    assert "iterated without rollback" in text and "through s" in text  # only D can save state
+    assert "no step is redone, so canGetAndSetFMUstate is not needed" in text
+    assert "(needed" not in text        # no stop time: no shortened last step to need it
+
+
+@pytest.mark.parametrize("stop, rate, short", [(1.0, 1, False), (1.0005, 1, True),
+                                               (1.0, 4, False), (1.002, 4, True),
+                                               (1.00025, Fraction(1, 4), False),
+                                               (1.0001, Fraction(1, 4), True)])
+def test_a_shortened_last_step_needs_variable_steps(tmp_path, stop, rate, short, no_instantiation):
+    """Only a last step shortened to the stop time varies the step (1 ms base step,
+    the component at rate n or 1/n: its step n ms or 1/n ms)."""
+    make_fmu(tmp_path / "F.fmu", "F", [("y", "output", "Real", None, None)], can_vary=False)
+    s = System("v", start_time=0.0, stop_time=stop, step=1e-3)
+    s.add_component("f", str(tmp_path / "F.fmu"), rate=rate)
+    text = inspect.check_text(inspect.resolve(s))
+    assert ("(needed: its last step is shortened to the stop time)" in text) == short
+    with warnings.catch_warnings(record=True) as seen:
+        warnings.simplefilter("always")
+        with pytest.raises(AssertionError, match="to be instantiated"):
+            cosim.simulate(s)
+    needs = [str(w.message) for w in seen if "canHandleVariableCommunicationStepSize" in str(w.message)]
+    assert len(needs) == short
+    if short:
+        assert needs[0].startswith("component 'f': FMU F.fmu does not declare")
+        assert f"({float(rate) * 1e-3:.9g} s)" in needs[0]
 
 
 def test_info_text_of_fmu_lists_variables(fmus):
