@@ -90,10 +90,16 @@ def reference(params, stop, lqr=False):
     return lambda ts: force(ts, sol.sol(ts))[0]
 
 
+# Two realizations of the road over 4 s: over 1 s (half of it the fade-in) the error at
+# 1 ms moved with the seed from 3.3 % to 6.1 % for the LQR car; over 4 s, 4.4-5.1 %
+# for seeds 0-3.
 @pytest.mark.parametrize("system, road, stop", [
     ("quarter_car_passive", BUMP, 1.0), ("quarter_car_lqr", BUMP, 1.0),
-    ("quarter_car_passive", ISO, 1.0), ("quarter_car_lqr", ISO, 1.0)],
-    ids=["passive-bump", "lqr-bump", "passive-iso", "lqr-iso"])
+    ("quarter_car_passive", ISO, 4.0), ("quarter_car_lqr", ISO, 4.0),
+    ("quarter_car_passive", dict(ISO, **{"road.seed": 1}), 4.0),
+    ("quarter_car_lqr", dict(ISO, **{"road.seed": 1}), 4.0)],
+    ids=["passive-bump", "lqr-bump", "passive-iso-seed0", "lqr-iso-seed0",
+         "passive-iso-seed1", "lqr-iso-seed1"])
 def test_sprung_acceleration_converges_to_the_reference(system, road, stop):
     ssd = str(ROOT / "examples" / f"{system}.ssd")
     ref = reference(road, stop, lqr=system.endswith("lqr"))
@@ -101,7 +107,7 @@ def test_sprung_acceleration_converges_to_the_reference(system, road, stop):
     for r in run_fresh("tests.cosim_tasks:example_steps", ssd, stop, STEPS, road, RECORD):
         a_ref = ref(r["time"])
         errors.append(np.sqrt(np.mean((r["car.a_s"] - a_ref) ** 2)) / np.sqrt(np.mean(a_ref ** 2)))
-    print(system, road["road.kind"], ["%.4f" % e for e in errors])
+    print(system, road["road.kind"], road.get("road.seed"), ["%.4f" % e for e in errors])
     assert errors[0] < 0.06, errors
     assert errors[-1] < 0.02, errors
     assert errors[0] / errors[1] > 1.8 and errors[1] / errors[2] > 1.8, errors
