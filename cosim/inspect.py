@@ -342,15 +342,7 @@ def variable_step_needs(system: System, models: dict, start=None, stop=None, ste
     One message per such component, for the run from ``start`` to ``stop`` at ``step``
     (the system's DefaultExperiment where not given).
     """
-    from .algorithm import shortened_last_step
-
-    start = system.start_time if start is None else start
-    stop = system.stop_time if stop is None else stop
-    step = system.step if step is None else step
-    if stop is None or step is None or not stop > start or not step > 0:
-        return []
-    short = shortened_last_step({n: c.rate for n, c in system.components.items()},
-                                start, stop, step)
+    short = _shortened(system, start, stop, step)
     return [f"component {name!r}: FMU {models[name].path.name} does not declare "
             f"canHandleVariableCommunicationStepSize, but its last step, from {last:.9g} s, is "
             f"shortened to end at the stop time {stop:.9g} s; choose a stop time that is a "
@@ -359,14 +351,24 @@ def variable_step_needs(system: System, models: dict, start=None, stop=None, ste
             if name in models and not models[name].can_handle_variable_step]
 
 
+def _shortened(system: System, start=None, stop=None, step=None) -> dict:
+    """:func:`cosim.algorithm.shortened_last_step` of a run of ``system`` (its
+    DefaultExperiment where not given); empty where the run is not defined."""
+    from .algorithm import shortened_last_step
+
+    start = system.start_time if start is None else start
+    stop = system.stop_time if stop is None else stop
+    step = system.step if step is None else step
+    if stop is None or step is None or not stop > start or not step > 0:
+        return {}
+    return shortened_last_step({n: c.rate for n, c in system.components.items()},
+                               start, stop, step)
+
+
 def _capabilities(report: CheckReport) -> list[str]:
     """What the algorithm needs of each FMU, and what it does without it."""
     system = report.system
-    short = {}
-    if system.stop_time is not None and system.step is not None and system.stop_time > system.start_time:
-        from .algorithm import shortened_last_step
-        short = shortened_last_step({n: c.rate for n, c in system.components.items()},
-                                    system.start_time, system.stop_time, system.step)
+    short = _shortened(system)
     lines = ["capabilities:"]
     for name, md in report.models.items():
         rate = system.components[name].rate
