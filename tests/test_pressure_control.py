@@ -19,6 +19,15 @@ P_BIAS = PATM + PAR.p_bias
 PS = 1.0e6
 
 
+def test_defaults_are_pinned():
+    """The tests below take C and tau_d from the defaults, so pin those here: C = 400 1/s
+    is Table III (docs/physics.md §5). tau_d = 2 ms, the filter of the Ṗbdes estimate, is
+    the value models/pressure_control.py ships; docs/physics.md §5 does not state it, but
+    its overshoot sizes were measured with it (tests/test_pneumatic_rate.py types in both)."""
+    assert PressureControlParams().C == 400.0
+    assert PressureControlParams().tau_d == 0.002
+
+
 def eq12(v, pb):
     """Eq (12) as printed, Pset = 90 kPa/V · Vreg (no clamps)."""
     return K * (90e3 * v + PATM - pb) / (90e3 * v + PATM)
