@@ -56,9 +56,12 @@ def test_fatal_instance_is_left_alone_and_the_process_keeps_working(fmu_dir):
                     str(fmu_dir / "PressureController.fmu"), rounds=4,
                     env=MALLOC_ENV, timeout=120)
     assert len(out["fatal"]) == 4 and all("returned fatal" in m for m in out["fatal"])
-    # v_reg of a healthy controller at rest: the regulator's bias voltage p_bias/kpa
-    # is not asserted here, only that every round gives the same healthy answer.
-    assert len(set(out["after"])) == 1 and out["after"][0] >= 0.0
+    # v_reg of a healthy controller at rest (the FMU's start values: F_des = 0, p at
+    # Patm + Pbias, no deflection) after one step: p = p_des and nothing moves, so eq (22)
+    # asks no flow, AP = 0, and eq (12) inverted gives Vreg = (p − Patm)/(90 kPa/V) =
+    # 450 kPa / 90 kPa/V = 5 V, the same in every round.
+    assert len(set(out["after"])) == 1
+    assert out["after"][0] == pytest.approx(450e3 / 90e3, rel=1e-12)
 
 
 def _systems(tmp_path, fmu_dir):
