@@ -9,8 +9,12 @@ a model error.
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
+from scipy.integrate import solve_ivp
+from scipy.linalg import expm
 
 from tests import interop_tasks as tasks
 from tests.fresh import run_fresh
@@ -22,7 +26,9 @@ pytestmark = [pytest.mark.interop,
 
 MS, MU = 2305.0, 325.0
 P_ATM = 101356.0
+KGF_MM = 9806.65
 H, N = 1e-3, 100
+T_END = H * N
 
 
 @pytest.fixture(scope="module")
@@ -35,8 +41,11 @@ def step(tree, unit, start=None):
     res = run_fresh("tests.interop_tasks:libcosim_step_fmu", str(fmu), H, N, start)
     assert res["ok"], res
     assert res["time"] == pytest.approx(H * N)
-    assert all(np.isfinite(list(res["outputs"].values())))
-    return res["outputs"]
+    out = res["outputs"]
+    if unit == "Table":   # the file has 2 data columns: y[3] .. y[8] are NaN (fmus/table.py)
+        assert all(np.isnan(out.pop(f"y[{k}]")) for k in range(3, 9))
+    assert all(np.isfinite(list(out.values())))
+    return out
 
 
 def test_every_project_fmu_is_tested_here(tree):
@@ -60,35 +69,141 @@ def _tyre(out):
     assert out["F_tyre"] == pytest.approx(kt * 0.01) and out["defl_tyre"] == pytest.approx(-0.01)
 
 
+def _manoeuvre(out):
+    # kind step: ay = amplitude from t0 on (docs/physics.md §6); t0 = 0.02 s < T_END
+    assert out["a_y"] == 1.5
+
+
 def _reservoir(out):
-    assert out["p_supply"] == pytest.approx(P_ATM + 900e3) and out["m_used"] == 0.0
+    # isothermal ideal gas, m_dot_1 = 0.01 kg/s held over 0.1 s: m_used = 0.01 t and
+    # p V = (m0 − m_used) R T0 with m0 = p0 V / (R T0), V = 90 L, p0 = Patm + 900 kPa
+    V, R, T0, p0 = 0.090, 287.0, 298.0, P_ATM + 900e3
+    m_used = 0.01 * T_END
+    assert out["m_used"] == pytest.approx(m_used, rel=1e-12)
+    assert out["p_supply"] == pytest.approx((p0 * V / (R * T0) - m_used) * R * T0 / V,
+                                            rel=1e-12)
+    assert p0 - out["p_supply"] > 900.0  # the draw is seen (about 950 Pa)
 
 
 def _pressure_controller(out):
     # no force demand: the desired pressure is the bias, Patm + 450 kPa (docs/physics.md §4)
     assert out["p_des"] == pytest.approx(P_ATM + 450e3)
+    # at rest with p = p_des nothing flows: AP = 0, and eq (12) inverted gives
+    # Vreg = (p − Patm) / (90 kPa/V) = 5 V
+    assert out["v_reg"] == pytest.approx(450e3 / 90e3, rel=1e-12)
 
 
 def _table(out):
     assert out["y[1]"] == pytest.approx(10.0 * H * N) and out["y[2]"] == pytest.approx(-2.0)
 
 
-def _finite(out):
-    assert out
+def _quarter_car_lqr_gain():
+    """K of the paper's quarter-car LQR (eq 4) from python-control, A typed in."""
+    import control
+
+    Ms, Mu, ks, kt = MS, MU, 42 * KGF_MM, 112 * KGF_MM
+    bs = 2 * 0.35 * math.sqrt(ks * Ms)
+    A = np.array([[0, 1, 0, -1], [-ks / Ms, -bs / Ms, 0, bs / Ms], [0, 0, 0, 1],
+                  [ks / Mu, bs / Mu, -kt / Mu, -bs / Mu]])
+    B = np.array([[0], [1 / Ms], [0], [-1 / Mu]])
+    C1, D1 = A[1:2], B[1:2]                       # z̈s = C1 x + D1 Fa, eq (1)
+    Q = C1.T @ C1 + np.diag([1e4, 100, 1.5e5, 100])
+    K, _, _ = control.lqr(A, B, Q, D1.T @ D1, C1.T @ D1)
+    return K
+
+
+def _half_car_A_B_E():
+    """Eqs (5)-(6) for Table II, typed in (as tests/test_fmus_run.py): x = [α1, α̇1, α2, α̇2]."""
+    Ms, Mu, Is, Iu, s, t, h1, h2, g = 4610.0, 650.0, 6500.0, 900.0, 0.807, 2.014, .8, 1.6, 9.81
+    k_s, k_t = 2 * 42 * KGF_MM * s ** 2 / 4, 2 * 112 * KGF_MM * t ** 2 / 4
+    b_s = 2 * (2 * 0.35 * math.sqrt(42 * KGF_MM * Ms / 2)) * s ** 2 / 4
+    Isp, Iup = Is + Ms * h2 ** 2, Iu + Mu * h1 ** 2
+    A = np.array([[0, 1, 0, 0],
+                  [(-k_t - k_s + Mu * g * h1) / Iup, -b_s / Iup, k_s / Iup, b_s / Iup],
+                  [0, 0, 0, 1],
+                  [k_s / Isp, b_s / Isp, (-k_s + Ms * g * h2) / Isp, -b_s / Isp]])
+    B = np.array([[0, 0], [-s / 2 / Iup, s / 2 / Iup], [0, 0], [s / 2 / Isp, -s / 2 / Isp]])
+    E = np.array([0, Mu * h1 / Iup, 0, Ms * h2 / Isp])
+    return A, B, E, s
+
+
+def _lqr_quarter_car(out):
+    # F_des = −K x with x = [defl, v_s, defl_tyre, v_u] = [0.01, 0, 0, 0]
+    assert out["F_des"] == pytest.approx(-_quarter_car_lqr_gain()[0, 0] * 0.01, rel=1e-6)
+
+
+def _lqr_half_car(out):
+    import control
+
+    A, B, _, _ = _half_car_A_B_E()
+    K, _, _ = control.lqr(A, B, np.diag([16, 16, 4e4, 16]), np.diag([1e-9, 1e-9]))
+    # [F_r, F_l] = −K x with only α2 = alpha_s = 0.01 rad
+    assert [out["F_r_des"], out["F_l_des"]] == pytest.approx(list(-K[:, 2] * 0.01), rel=1e-5)
+
+
+def _half_car_roll(out):
+    # from rest under a held ay = 0.5 m/s²: x(T) = ∫0^T e^(A s) ds E ay, the upper
+    # right block of expm([[A, E ay], [0, 0]] T)
+    A, _, E, s = _half_car_A_B_E()
+    M = np.zeros((5, 5))
+    M[:4, :4], M[:4, 4] = A, E * 0.5
+    a1, w1, a2, w2 = expm(M * T_END)[:4, 4]
+    assert abs(a2) > 1e-3  # the body really rolled
+    got = [out[n] for n in ("alpha_u", "omega_u", "alpha_s", "omega_s")]
+    assert got == pytest.approx([a1, w1, a2, w2], rel=1e-7)
+    assert out["defl_r"] == pytest.approx(s / 2 * (a2 - a1), rel=1e-7)
+    assert out["defl_l"] == pytest.approx(-s / 2 * (a2 - a1), rel=1e-7)
+
+
+def _chamber(t_end, v_reg, p_supply, p0, Cd=0.82, k=0.00025, T0=298.0, g=1.4, R=287.0,
+             Ab=0.0129, h0=0.10):
+    """Rigid chamber fed at a held command, eqs (12), (16), (18), written out; [p, mass in]."""
+    rc = (2 / (g + 1)) ** (g / (g - 1))
+
+    def flow(A, pu, Tu, pd):
+        if pd >= pu:
+            return 0.0
+        r = max(pd / pu, rc)
+        return Cd * A * pu * math.sqrt(2 * g / ((g - 1) * R * Tu)
+                                       * (r ** (2 / g) - r ** ((g + 1) / g)))
+
+    def f(t, x):
+        pb = x[0]
+        Tb = T0 * (pb / p_supply) ** ((g - 1) / g)
+        p_set = 90e3 * v_reg + P_ATM
+        AP = min(max(k * (p_set - pb) / p_set, -k), k)
+        m = flow(AP, p_supply, T0, pb) if AP > 0 else -flow(-AP, pb, Tb, P_ATM)
+        return [g * R * Tb * m / (Ab * h0), max(m, 0.0)]
+    return solve_ivp(f, (0.0, t_end), [p0, 0.0], method="DOP853", rtol=1e-10,
+                     atol=[1e-6, 1e-15], dense_output=True).sol
+
+
+def _pneumatic_actuator(out):
+    # from the preload, a 7 V command fills the chamber from the default 900 kPa gauge
+    # supply towards its 720 kPa gauge set-point
+    ref = _chamber(T_END, 7.0, P_ATM + 900e3, P_ATM + 450e3)
+    p = ref(T_END)[0]
+    assert p - (P_ATM + 450e3) > 5e4  # it really filled
+    # within models/actuator.py's stated bound |p − p_exact| <= 1e-7 p + 0.1 Pa
+    assert abs(out["p"] - p) <= 1e-7 * p + 0.1, (out["p"], p)
+    assert out["F_act"] == pytest.approx((out["p"] - P_ATM - 450e3) * 0.0129, rel=1e-12)
+    # m_dot is the mean supply flow over the last step
+    m_dot = (ref(T_END)[1] - ref(T_END - H)[1]) / H
+    assert out["m_dot"] == pytest.approx(m_dot, rel=1e-6)
 
 
 CHECKS = {
     "Road": ({"kind": "step", "amplitude": 0.05, "t0": 0.02}, _road),
-    "Manoeuvre": (None, _finite),
+    "Manoeuvre": ({"kind": "step", "amplitude": 1.5, "t0": 0.02}, _manoeuvre),
     "Table": ("table", _table),
     "Tyre": ({"z_r": 0.01}, _tyre),
     "QuarterCar": ({"F_act": 3000.0}, _quarter_car),
-    "HalfCarRoll": ({"a_y": 0.5}, _finite),
-    "LqrQuarterCar": ({"defl": 0.01}, _finite),
-    "LqrHalfCar": ({"alpha_s": 0.01}, _finite),
+    "HalfCarRoll": ({"a_y": 0.5}, _half_car_roll),
+    "LqrQuarterCar": ({"defl": 0.01}, _lqr_quarter_car),
+    "LqrHalfCar": ({"alpha_s": 0.01}, _lqr_half_car),
     "PressureController": (None, _pressure_controller),
-    "PneumaticActuator": ({"v_reg": 5.0}, _finite),
-    "Reservoir": (None, _reservoir),
+    "PneumaticActuator": ({"v_reg": 7.0}, _pneumatic_actuator),
+    "Reservoir": ({"m_dot_1": 0.01}, _reservoir),
 }
 
 
@@ -115,7 +230,9 @@ COLUMNS = ["car.z_s", "car.z_u", "car.defl"]
 
 def test_exported_system_loads_in_libcosim_as_written(exported):
     """libcosim reads our annotations: their namespaces are declared on the SSD root."""
-    run_fresh("tests.interop_tasks:libcosim_run_ssp", str(exported), 1e-3, 0.01, COLUMNS)
+    r = run_fresh("tests.interop_tasks:libcosim_run_ssp", str(exported), 1e-3, 0.01, COLUMNS)
+    assert r["ok"]
+    assert set(r["values"]) == set(COLUMNS)  # every component and variable found by name
 
 
 def test_exported_system_runs_in_libcosim(tree, exported):
