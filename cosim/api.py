@@ -25,7 +25,8 @@ import numpy as np
 
 from . import __version__
 from .algorithm import FixedStepAlgorithm
-from .errors import CosimError, SystemDescriptionError
+from .errors import (CosimError, SystemDescriptionError, UsageError, check_writable,
+                     output_error)
 from .execution import Execution
 from .observers import CsvRecorder, MemoryRecorder, ProgressBar
 from .system import System, split_name
@@ -61,16 +62,23 @@ def load(path: str | Path, parameter_sets=()) -> System:
     return ssp.read(path, parameter_sets)
 
 
-def save(system: System, path: str | Path) -> Path:
+def save(system: System | str | Path, path: str | Path) -> Path:
     """Write ``system`` as SSP 1.0: an ``.ssd`` (FMU sources relative to it) or, by
     suffix, an ``.ssp`` archive with the FMUs inside; validated against the SSP XSD.
 
-    The inverse of :func:`load`. It writes the system as it is; ``cosim export``
-    (:func:`cosim.inspect.export_ssp`) also checks an ``.ssd`` against its FMUs and
-    declares every connected variable's type and unit, which some other tools need.
+    The inverse of :func:`load`. ``system`` may also be the path of an ``.ssd``/``.ssp``,
+    which is loaded first (an ``.ssd`` to ``.ssp`` packs the FMUs). It writes the system
+    as it is; ``cosim export`` (:func:`cosim.inspect.export_ssp`) also checks an ``.ssd``
+    against its FMUs and declares every connected variable's type and unit, which some
+    other tools need.
     """
     from . import ssp
 
+    if isinstance(system, (str, Path)):
+        system = load(system)
+    elif not isinstance(system, System):
+        raise UsageError(f"save: expected a cosim.System or the path of an .ssd/.ssp, "
+                         f"not {type(system).__name__}")
     return ssp.write(system, path)
 
 
@@ -85,11 +93,12 @@ def simulate(system_or_path, stop=None, step=None, params=None, record=None,
         A system built in code or the path of an ``.ssd``/``.ssp``.
     stop, step : float, optional
         Stop time and base communication step (s); default: the system's.
-    params : dict, optional
-        ``{"component.variable": value}`` overriding the system's parameter bindings;
-        strings are converted to the variable's type.
-    record : list of str, optional
-        ``component.variable`` names to record; default every output.
+    params : dict or list of str, optional
+        ``{"component.variable": value}`` overriding the system's parameter bindings,
+        or ``["component.variable=value", ...]`` as on the command line; strings are
+        converted to the variable's type (a bool is refused for a Real or an Integer).
+    record : str or list of str, optional
+        ``component.variable`` names to record (a str: one name); default every output.
     algorithm : {"gauss-seidel", "jacobi"}
     out : str or Path, optional
         A CSV file written as the run goes, with a JSON sidecar of units and provenance.
@@ -98,11 +107,28 @@ def simulate(system_or_path, stop=None, step=None, params=None, record=None,
     """
     from . import inspect
 
-    system = load(system_or_path) if not isinstance(system_or_path, System) else system_or_path
+    if isinstance(system_or_path, System):
+        system = system_or_path
+    elif isinstance(system_or_path, (str, Path)):
+        system = load(system_or_path)
+    else:
+        raise UsageError(f"simulate: expected a cosim.System or the path of an .ssd/.ssp, "
+                         f"not {type(system_or_path).__name__}")
+    params = _param_dict(params)
+    if isinstance(record, str):
+        record = [record]
+    if out is not None:
+        try:
+            check_writable(out)  # before the run, not after it
+        except OSError as exc:
+            error = output_error(exc, [out])
+            if error is None:
+                raise
+            raise error from None
     identity = _identity(system_or_path, system)  # as given, before overrides and units
     system = copy.deepcopy(system)  # overrides must not leak into the caller's system
     inspect.resolve(system, algorithm).raise_if_errors()  # missing FMUs etc. first
-    _apply_params(system, params or {})
+    _apply_params(system, params)
     start, stop, step = _times(system, start, stop, step)
     report = inspect.resolve(system, algorithm)  # again: the overrides count as bindings
     report.raise_if_errors()
@@ -113,19 +139,25 @@ def simulate(system_or_path, stop=None, step=None, params=None, record=None,
                   for name, comp in system.components.items()}
     recorded = _record_list(record, models)
     overrides = {name: system.components[c].parameters[v]
-                 for name, (c, v) in ((n, split_name(n)) for n in params or {})}
+                 for name, (c, v) in ((n, split_name(n)) for n in params)}
     meta = _provenance(system, identity, models, start, stop, step, algorithm, parameters,
                        overrides)
     memory = MemoryRecorder()
     extra = [CsvRecorder(out)] if out is not None else []
     if progress:
         extra.append(ProgressBar(stop, start))
-    with _Slaves(system, models) as slaves:
-        alg = FixedStepAlgorithm(slaves, models, report.connections, step,
-                                 rates={n: c.rate for n, c in system.components.items()},
-                                 algorithm=algorithm, record=recorded,
-                                 rtol=rtol, atol=atol, max_iter=max_iter)
-        Execution(alg, [memory, *extra, *observers], meta).run(start, stop, parameters)
+    try:
+        with _Slaves(system, models) as slaves:
+            alg = FixedStepAlgorithm(slaves, models, report.connections, step,
+                                     rates={n: c.rate for n, c in system.components.items()},
+                                     algorithm=algorithm, record=recorded,
+                                     rtol=rtol, atol=atol, max_iter=max_iter)
+            Execution(alg, [memory, *extra, *observers], meta).run(start, stop, parameters)
+    except OSError as exc:  # the CSV (out=) could not be written; any other: a bug
+        error = output_error(exc, [out])
+        if error is None:
+            raise
+        raise error from None
     return Results(memory.data, {"time": "s", **memory.units}, meta)
 
 
@@ -142,6 +174,35 @@ def _times(system, start, stop, step):
     if not stop > start:
         raise SystemDescriptionError(f"stop time {stop!r}: must be after the start time {start!r}")
     return start, stop, step
+
+
+def _param_dict(params) -> dict:
+    """``params`` as a dict: a dict, or ``"COMPONENT.VARIABLE=VALUE"`` strings (one, or
+    a list of them, as ``--param`` takes them), or ``(name, value)`` pairs."""
+    if params is None:
+        return {}
+    if isinstance(params, dict):
+        return params
+    if isinstance(params, str):
+        params = [params]
+    try:
+        items = list(params)
+    except TypeError:
+        raise UsageError(f"params: expected a dict or a list of 'COMPONENT.VARIABLE=VALUE', "
+                         f"not {type(params).__name__}") from None
+    result = {}
+    for item in items:
+        if isinstance(item, str):
+            name, eq, value = item.partition("=")
+            if not eq or not name.strip() or not value.strip():
+                raise SystemDescriptionError(f"params {item!r}: expected COMPONENT.VARIABLE=VALUE")
+            result[name.strip()] = value.strip()
+        elif isinstance(item, tuple) and len(item) == 2 and isinstance(item[0], str):
+            result[item[0]] = item[1]
+        else:
+            raise UsageError(f"params {item!r}: expected 'COMPONENT.VARIABLE=VALUE' "
+                             "or a (name, value) pair")
+    return result
 
 
 def _apply_params(system: System, params: dict) -> None:
@@ -168,7 +229,14 @@ def _apply_params(system: System, params: dict) -> None:
 
 
 def _typed(variable, value, name):
-    """``value`` (maybe a string from the command line) as the FMI variable's type."""
+    """``value`` (maybe a string from the command line) as the FMI variable's type.
+
+    A bool is not a number here (Python's ``True == 1`` would set a Real to 1.0
+    silently): it is refused for a Real, Integer or Enumeration.
+    """
+    if isinstance(value, (bool, np.bool_)) and variable.type in ("Real", "Integer", "Enumeration"):
+        raise SystemDescriptionError(
+            f"parameter {name!r}: {value!r} is a bool, not a valid {variable.type}")
     try:
         if variable.type == "Real":
             return float(value)
@@ -214,7 +282,7 @@ def _identity(given, system: System) -> dict:
         path = Path(given).resolve()  # the .ssd, or the .ssp archive itself
         return {"file": str(path), "sha256": hashlib.sha256(path.read_bytes()).hexdigest(),
                 "sha256_of": "file"}
-    src = system.source_file
+    src = system.archive or system.source_file  # an .ssp: the archive, not its extraction
     if src is not None and Path(src).is_file():
         return {"file": str(src), "sha256": hashlib.sha256(Path(src).read_bytes()).hexdigest(),
                 "sha256_of": "file"}

@@ -13,7 +13,7 @@ import sys
 import warnings
 from pathlib import Path
 
-from .errors import CosimError, SystemDescriptionError
+from .errors import CosimError, SystemDescriptionError, check_writable, output_error
 
 
 class _Parser(argparse.ArgumentParser):
@@ -72,13 +72,30 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
+#: the output paths of each command: (option attribute, is a directory to fill)
+_OUTPUTS = {"run": (("out", False), ("plot", False)), "export": (("out", False),),
+            "build": (("out", True),), "paper": (("out", True),)}
+
+
 def main(argv=None) -> int:
-    """Entry point of the ``cosim`` console script; returns the exit status."""
+    """Entry point of the ``cosim`` console script; returns the exit status.
+
+    An OSError about one of the command's output paths (``--out``, ``--plot``, a parent
+    directory of one, or a file inside an output directory) is the user's error: one
+    line naming the path and the operating system's reason. Those certain to fail are
+    found before the command runs (:func:`~cosim.errors.check_writable`), the others
+    when the write fails; any other OSError is a bug and keeps its traceback.
+    """
     args = _parser().parse_args(argv)
+    outputs = [(getattr(args, attr), directory)
+               for attr, directory in _OUTPUTS.get(args.command, ())
+               if getattr(args, attr, None) is not None]
     with warnings.catch_warnings():
         warnings.simplefilter("always")
         warnings.showwarning = _show_warning
         try:
+            for path, directory in outputs:
+                check_writable(path, directory)
             return _COMMANDS[args.command](args)
         except CosimError as exc:
             return _fail(str(exc).splitlines()[0] if str(exc) else exc.__class__.__name__)
@@ -89,6 +106,11 @@ def main(argv=None) -> int:
             # stdout at /dev/null so the interpreter's final flush does not complain
             os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
             return 0
+        except OSError as exc:
+            error = output_error(exc, [path for path, _ in outputs])
+            if error is None:
+                raise
+            return _fail(str(error))
 
 
 def _show_warning(message, category, filename, lineno, file=None, line=None):

@@ -12,8 +12,12 @@ The same module gives the texts of ``cosim info`` and ``cosim check`` and
 """
 from __future__ import annotations
 
+import difflib
+import numbers
 from dataclasses import dataclass, field
 from pathlib import Path
+
+import numpy as np
 
 from . import modeldesc, units
 from .errors import CosimError, FmuLoadError, IncompatibleConnectionError, SystemDescriptionError
@@ -80,7 +84,12 @@ def resolve(system: System, algorithm: str = "gauss-seidel") -> CheckReport:
             _check_connectors(comp, md, report)
             _check_parameters(comp, md, system, report)
     sources: dict[tuple[str, str], Connection] = {}
+    unread = {name for name in system.components if name not in report.models}
     for conn in system.connections:
+        if conn.start[0] in unread or conn.end[0] in unread:
+            # its FMU's error is reported once, not again for each of its connections
+            sources.setdefault(conn.end, conn)
+            continue
         try:
             resolved, row = _resolve_one(conn, system, report.models)
         except CosimError as exc:
@@ -103,18 +112,47 @@ def resolve(system: System, algorithm: str = "gauss-seidel") -> CheckReport:
 def _load(comp: Component, system: System, report: CheckReport):
     path = comp.path if comp.path is not None else Path(comp.source)
     if not path.is_file():
-        where = f"component {comp.name!r}" + (f" in {system.source_file}" if system.source_file else "")
-        if "build/fmus" in path.as_posix():
-            msg = f"{where}: FMU {comp.source} not found: run `cosim build` first"
-        else:
-            msg = f"{where}: FMU {comp.source} not found ({path}); fix its source"
-        report.error(FmuLoadError(msg))
+        report.error(FmuLoadError(_missing_fmu(comp, path, system)))
         return None
     try:
         return modeldesc.read(path)
     except CosimError as exc:
         report.error(FmuLoadError(f"component {comp.name!r}: {exc}"))
         return None
+
+
+def _missing_fmu(comp: Component, path: Path, system: System) -> str:
+    """Why ``comp``'s FMU file is missing and what to do: the closest .fmu names where
+    it was looked for (a misspelt source), ``cosim build`` when our build directory
+    holds no FMU at all, the archive's content for an FMU missing from an .ssp."""
+    where = f"component {comp.name!r}" + (f" in {system.origin}" if system.origin else "")
+    extracted = system.source_file.parent if system.archive is not None else None
+    if extracted is not None and extracted in path.resolve().parents:
+        inner = path.resolve().relative_to(extracted).as_posix()
+        members = sorted(p.relative_to(extracted).as_posix() for p in extracted.rglob("*.fmu"))
+        return (f"component {comp.name!r} in {system.archive}: FMU {inner} is not in the "
+                f"archive; {_closest(inner, members, 'it holds', 'it holds no FMU')}")
+    shown = Path(comp.source).parent.as_posix() if comp.source else str(path.parent)
+    fmus = sorted(p.name for p in path.parent.glob("*.fmu")) if path.parent.is_dir() else []
+    if fmus:
+        return (f"{where}: FMU {comp.source} not found; "
+                f"{_closest(path.name, fmus, f'{shown} has', closest=f'closest in {shown}')}")
+    if "build/fmus" in path.as_posix():
+        state = "does not exist" if not path.parent.is_dir() else "holds no FMU"
+        return f"{where}: FMU {comp.source} not found ({path.parent} {state}): run `cosim build` first"
+    return f"{where}: FMU {comp.source} not found ({path}); fix its source"
+
+
+def _closest(name: str, names: list[str], label: str, empty: str = "",
+             closest: str = "closest") -> str:
+    """``closest: 'Tyre.fmu'`` (difflib on the names without directory and suffix, so
+    that a shared ``resources/`` or ``.fmu`` does not count), else ``<label>: a, b``."""
+    stem = {n: Path(n).stem for n in names}
+    close = difflib.get_close_matches(Path(name).stem, list(stem.values()), n=3, cutoff=0.6)
+    matches = [n for c in close for n in names if stem[n] == c]
+    if matches:
+        return f"{closest}: " + ", ".join(repr(c) for c in dict.fromkeys(matches))
+    return f"{label}: {modeldesc.listing(names)}" if names else empty
 
 
 def _check_connectors(comp: Component, md, report: CheckReport) -> None:
@@ -175,19 +213,60 @@ def settable_refusal(component: str, var, md) -> str | None:
             f"can be given values{instead}")
 
 
+def _ssv_type(value) -> str | None:
+    """The SSV type of a bound value, by its Python type (:func:`cosim.ssp.read` gives
+    ssv:Real a float, ssv:Integer an int, ssv:Boolean a bool, ssv:String a str)."""
+    if isinstance(value, (bool, np.bool_)):
+        return "Boolean"
+    if isinstance(value, numbers.Integral):
+        return "Integer"
+    if isinstance(value, numbers.Real):
+        return "Real"
+    if isinstance(value, str):
+        return "String"
+    return None
+
+
+def _ssv_text(value) -> str:
+    """A bound value as SSV writes it: ``true``, ``1.5``, ``'bump'``."""
+    if isinstance(value, (bool, np.bool_)):
+        return "true" if value else "false"
+    return repr(value) if isinstance(value, str) else str(value)
+
+
+#: FMU variable type -> the SSV value types a binding of it may have. FMI 2.0 sets each
+#: type with its own fmi2Set* and converts nothing; an ssv:Integer on a Real is taken
+#: as the same number (exact, as SSP 1.0's own Integer-to-Real connections are), and
+#: an Enumeration is set with fmi2SetInteger, so an ssv:Integer binds it (SSV
+#: Enumeration values are not read here). Everything else, Real to Integer included
+#: (it would have to round), is a mismatch.
+BINDABLE = {"Real": ("Real", "Integer"), "Integer": ("Integer",),
+            "Enumeration": ("Integer",), "Boolean": ("Boolean",), "String": ("String",)}
+
+
 def _check_parameters(comp: Component, md, system: System, report: CheckReport) -> None:
+    where = f" in {system.origin}" if system.origin else ""
     for name in list(comp.parameters):
         var = md.variables.get(name)
         if var is None:
-            report.warnings.append(
-                f"parameter {comp.name}.{name}: FMU {md.path.name} "
-                f"{md.no_variable(name, ('parameter', 'input'))}; ignored")
+            report.error(SystemDescriptionError(
+                f"parameter binding{where}: {comp.name}.{name}: FMU {md.path.name} "
+                f"{md.no_variable(name, ('parameter', 'input'))}"))
             continue
         refusal = settable_refusal(comp.name, var, md)
         if refusal is not None:
-            where = f" in {system.source_file}" if system.source_file else ""
             report.error(SystemDescriptionError(f"parameter binding{where}: {refusal}"))
             continue
+        value = comp.parameters[name]
+        given = _ssv_type(value)
+        if given is not None and given not in BINDABLE.get(var.type, (given,)):
+            report.error(SystemDescriptionError(
+                f"parameter binding{where}: {comp.name}.{name} is bound to ssv:{given} "
+                f"value {_ssv_text(value)}, but the FMU variable ({md.path.name}) is of "
+                f"type {var.type}; bind it as ssv:{BINDABLE[var.type][0]}"))
+            continue
+        if given == "Integer" and var.type == "Real":
+            comp.parameters[name] = value = float(value)
         unit = comp.parameter_units.get(name)
         if unit and var.type == "Real":
             try:

@@ -80,14 +80,36 @@ def read(path: str | Path, parameter_sets=()) -> System:
         A malformed or unsupported file, naming it and the offending line.
     """
     path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix not in (".ssd", ".ssp"):
+        what = "an FMU" if suffix == ".fmu" else f"a {suffix or 'suffix-less'} file"
+        raise SystemDescriptionError(
+            f"{path}: {what}, not a system: run, check and export need an .ssd or .ssp "
+            f"system; `cosim info {path if suffix == '.fmu' else 'FILE.fmu'}` describes an FMU")
     if not path.is_file():
         raise SystemDescriptionError(f"{path}: system description not found")
-    if path.suffix.lower() == ".ssp":
-        path = _extract(path) / SSD_IN_SSP
-    root = _parse(path, "SystemStructureDescription.xsd")
-    system = _system(root, path.resolve())
+    if suffix == ".ssp":
+        system = _read_archive(path)
+    else:
+        system = _system(_parse(path, "SystemStructureDescription.xsd"), path.resolve())
     for ssv in parameter_sets:
         _apply_system_parameters(system, read_ssv(ssv), str(ssv))
+    return system
+
+
+def _read_archive(archive: Path) -> System:
+    """The system of an .ssp; messages name the archive and the file inside it
+    (``q.ssp/SystemStructure.ssd:12``), not the cache directory it is extracted to."""
+    target = _extract(archive)
+    try:
+        path = target / SSD_IN_SSP
+        system = _system(_parse(path, "SystemStructureDescription.xsd"), path.resolve())
+    except SystemDescriptionError as exc:
+        text = str(exc)
+        for extracted in {str(target.resolve()), str(target)}:
+            text = text.replace(extracted, str(archive))
+        raise SystemDescriptionError(text) from None
+    system.archive = archive.resolve()
     return system
 
 

@@ -17,7 +17,7 @@ from pathlib import Path
 
 from lxml import etree
 
-from .errors import SystemDescriptionError
+from .errors import SystemDescriptionError, output_error
 from .ssp import NS, OSP_NS, OSP_TYPE, PC_NS, PC_TYPE, SSD_IN_SSP, validate
 from .system import Component, Connector, System
 
@@ -25,11 +25,26 @@ _BASE = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
 
 
 def write(system: System, path: str | Path) -> Path:
-    """Write ``system`` to ``path``: ``.ssd`` (sources relative to it) or ``.ssp``."""
+    """Write ``system`` to ``path``: ``.ssd`` (sources relative to it) or ``.ssp``.
+
+    The file gets the mode of any newly created file (0666 less the umask), also when
+    it replaces an older one. A path that cannot be written raises
+    :class:`~cosim.errors.OutputError` naming it and the operating system's reason.
+    """
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix not in (".ssd", ".ssp"):
         raise SystemDescriptionError(f"{path}: write a .ssd or a .ssp file")
+    try:
+        return _write(system, path, suffix)
+    except OSError as exc:
+        error = output_error(exc, [path])
+        if error is None:
+            raise
+        raise error from None
+
+
+def _write(system: System, path: Path, suffix: str) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     if suffix == ".ssd":
         sources = {c.name: _relative(c, path.parent) for c in system.components.values()}
@@ -37,12 +52,17 @@ def write(system: System, path: str | Path) -> Path:
         return path
     resources = _resources(system)
     sources = {name: arc for name, (arc, _) in resources.items()}
-    tmp = path.with_name(f".{path.name}.tmp")
-    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
-        zf.writestr(SSD_IN_SSP, to_bytes(system, sources))
-        for arc, fmu in {arc: fmu for arc, fmu in resources.values()}.items():
-            zf.write(fmu, arc)
-    os.replace(tmp, path)
+    ssd = to_bytes(system, sources)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
+    try:
+        with os.fdopen(fd, "wb") as f, zipfile.ZipFile(f, "w", zipfile.ZIP_DEFLATED) as zf:
+            zf.writestr(SSD_IN_SSP, ssd)
+            for arc, fmu in {arc: fmu for arc, fmu in resources.values()}.items():
+                zf.write(fmu, arc)
+        _replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
     return path
 
 
@@ -79,9 +99,27 @@ def _resources(system: System) -> dict[str, tuple[str, Path]]:
 
 def _atomic_write(path: Path, data: bytes) -> None:
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
-    with os.fdopen(fd, "wb") as f:
-        f.write(data)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+        _replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def _replace(tmp: str, path: Path) -> None:
+    """Move the finished temporary file ``tmp`` onto ``path`` with the mode a plain
+    ``open(path, "w")`` would give a new file: mkstemp makes it 0600, private."""
+    os.chmod(tmp, 0o666 & ~_umask())
     os.replace(tmp, path)
+
+
+def _umask() -> int:
+    """The process's umask (read by setting and restoring it: there is no getter)."""
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
 
 
 def _e(parent, tag: str, **attrs):

@@ -95,6 +95,16 @@ class System:
     step: float | None = None
     source_file: Path | None = None
     description: str | None = None
+    #: the .ssp archive the system was read from (``source_file`` is then the
+    #: ``SystemStructure.ssd`` extracted from it, a cache path the user never gave)
+    archive: Path | None = None
+
+    @property
+    def origin(self) -> str | None:
+        """The file to name in messages: the .ssd, or for an .ssp ``ARCHIVE/SystemStructure.ssd``."""
+        if self.archive is not None and self.source_file is not None:
+            return f"{self.archive}/{self.source_file.name}"
+        return None if self.source_file is None else str(self.source_file)
 
     def add_component(self, name: str, source: str | Path, *, parameters: dict | None = None,
                       rate: Fraction | int | str = 1) -> Component:

@@ -128,7 +128,11 @@ def test_two_sources_into_one_input_refused(fmus):
         r.raise_if_errors()
 
 
-def test_missing_fmu_under_build_fmus_says_run_cosim_build(tmp_path):
+@pytest.mark.parametrize("made", [False, True])
+def test_missing_fmu_under_build_fmus_says_run_cosim_build(tmp_path, made):
+    # no build directory, or one without any FMU: the FMUs are not built yet
+    if made:
+        (tmp_path / "build" / "fmus").mkdir(parents=True)
     s = System("t", source_file=tmp_path / "examples" / "x.ssd")
     s.add_component("road", "../build/fmus/Road.fmu")
     r = inspect.resolve(s)
@@ -136,6 +140,53 @@ def test_missing_fmu_under_build_fmus_says_run_cosim_build(tmp_path):
     assert "component 'road'" in r.errors[0]
     with pytest.raises(FmuLoadError):
         r.raise_if_errors()
+
+
+def test_misspelt_fmu_source_gets_the_closest_fmus_and_one_error(tmp_path):
+    # a typo in a built directory: the closest names there, not "run `cosim build`",
+    # and one error for the FMU, none for each of its connections
+    build = tmp_path / "build" / "fmus"
+    build.mkdir(parents=True)
+    make_fmu(build / "Road.fmu", "Road", [("z_r", "output", "Real", "m", None)])
+    make_fmu(build / "Tyre.fmu", "Tyre", [("z_r", "input", "Real", "m", "0"),
+                                          ("F", "output", "Real", "N", None)])
+    make_fmu(build / "Table.fmu", "Table", [("y", "output", "Real", None, None)])
+    s = System("t", source_file=tmp_path / "examples" / "x.ssd")
+    s.add_component("road", "../build/fmus/Road.fmu")
+    s.add_component("tyre", "../build/fmus/Tyer.fmu")
+    s.add_component("tyre2", "../build/fmus/Zzz.fmu")
+    s.connect("road.z_r", "tyre.z_r")
+    s.connect("tyre.F", "tyre2.z_r")
+    s.connect("road.z_r", "tyre2.z_r")
+    r = inspect.resolve(s)
+    assert r.errors == [
+        f"component 'tyre' in {tmp_path / 'examples' / 'x.ssd'}: FMU ../build/fmus/Tyer.fmu "
+        "not found; closest in ../build/fmus: 'Tyre.fmu'",
+        f"component 'tyre2' in {tmp_path / 'examples' / 'x.ssd'}: FMU ../build/fmus/Zzz.fmu "
+        "not found; ../build/fmus has: Road.fmu, Table.fmu, Tyre.fmu"]
+    assert not [w for w in r.warnings if "tyre" in w]  # nor unconnected-input warnings
+
+
+def test_fmu_missing_from_an_ssp_names_the_archive_and_the_member(fmus, tmp_path):
+    archive = ssp.write(system(fmus, ("s.y_mm", "d.u_m")), tmp_path / "t.ssp")
+    gutted = tmp_path / "gutted.ssp"
+    with zipfile.ZipFile(archive) as src, zipfile.ZipFile(gutted, "w") as dst:
+        for item in src.infolist():
+            if item.filename != "resources/D.fmu":
+                dst.writestr(item, src.read(item))
+    r = inspect.resolve(ssp.read(gutted))
+    assert r.errors == [f"component 'd' in {gutted}: FMU resources/D.fmu is not in the archive; "
+                        "it holds: resources/S.fmu"]
+    with pytest.raises(FmuLoadError, match="gutted.ssp: FMU resources/D.fmu"):
+        cosim.simulate(gutted, stop=0.01, step=0.001)
+
+
+def test_binding_error_in_an_ssp_names_the_archive_not_its_extraction(fmus, tmp_path):
+    s = system(fmus)
+    s.components["d"].parameters["kk"] = 1.0
+    archive = ssp.write(s, tmp_path / "t.ssp")
+    (error,) = inspect.resolve(ssp.read(archive)).errors
+    assert error.startswith(f"parameter binding in {archive}/SystemStructure.ssd: d.kk: ")
 
 
 def test_unconnected_input_warns_unless_bound(fmus):
@@ -315,14 +366,90 @@ def test_misspelt_connection_end_gets_the_closest_names(fmus, start, end, fragme
         assert fragment in r.errors[0]
 
 
-def test_misspelt_binding_warns_with_the_closest_names(fmus):
+def test_misspelt_binding_is_refused_with_the_closest_names(fmus, no_instantiation, tmp_path):
+    # an error, as a binding of an output is: the run would otherwise use the default
     s = system(fmus)
     s.components["d"].parameters["kk"] = 1.0
     r = inspect.resolve(s)
-    assert r.ok
-    (w,) = [w for w in r.warnings if w.startswith("parameter")]
-    assert w == ("parameter d.kk: FMU D.fmu has no variable 'kk'; closest: 'k'; its parameters "
-                 "and inputs: k, u_bare, u_int, u_K, u_m; ignored")
+    assert r.errors == ["parameter binding: d.kk: FMU D.fmu has no variable 'kk'; closest: 'k'; "
+                        "its parameters and inputs: k, u_bare, u_int, u_K, u_m"]
+    assert not [w for w in r.warnings if w.startswith("parameter")]
+    ssd = ssp.write(s, tmp_path / "kk.ssd")
+    with pytest.raises(SystemDescriptionError,
+                       match=r"parameter binding in .*kk.ssd: d.kk: .*closest: 'k'"):
+        cosim.simulate(ssd, stop=0.01, step=0.001)
+
+
+@pytest.fixture
+def typed(tmp_path):
+    """One FMU with a parameter of each type."""
+    make_fmu(tmp_path / "T.fmu", "T", [
+        ("r", "parameter", "Real", None, "0"), ("i", "parameter", "Integer", None, "0"),
+        ("b", "parameter", "Boolean", None, "false"), ("kind", "parameter", "String", None, "x")],
+        units=None)
+    s = System("t")
+    s.add_component("t", str(tmp_path / "T.fmu"))
+    return s
+
+
+@pytest.mark.parametrize("name, value, ssv, fmi", [
+    ("kind", 1.0, "ssv:Real value 1.0", "String"),
+    ("kind", 1, "ssv:Integer value 1", "String"),
+    ("r", True, "ssv:Boolean value true", "Real"),
+    ("r", "1.5", "ssv:String value '1.5'", "Real"),
+    ("i", 2.0, "ssv:Real value 2.0", "Integer"),    # would have to round: refused
+    ("i", False, "ssv:Boolean value false", "Integer"),
+    ("b", 1, "ssv:Integer value 1", "Boolean"),
+    ("b", "true", "ssv:String value 'true'", "Boolean"),
+])
+def test_binding_of_the_wrong_type_is_refused_in_the_check(typed, tmp_path, name, value, ssv, fmi):
+    typed.components["t"].parameters[name] = value
+    ssd = ssp.write(typed, tmp_path / "typed.ssd")
+    r = inspect.resolve(ssp.read(ssd))
+    assert r.errors == [f"parameter binding in {ssd.resolve()}: t.{name} is bound to {ssv}, but "
+                        f"the FMU variable (T.fmu) is of type {fmi}; bind it as ssv:{fmi}"]
+
+
+def test_integer_binding_of_a_real_is_the_same_number(typed):
+    typed.components["t"].parameters.update(r=3, i=4, b=True, kind="bump")
+    r = inspect.resolve(typed)
+    assert r.ok, r.errors
+    assert typed.components["t"].parameters == {"r": 3.0, "i": 4, "b": True, "kind": "bump"}
+    assert type(typed.components["t"].parameters["r"]) is float
+
+
+@pytest.mark.filterwarnings("ignore::cosim.CosimWarning")  # the unconnected inputs
+@pytest.mark.parametrize("kw", [{"record": "d.y"}, {"record": ["d.y"]},
+                                {"params": ["d.k=2", "d.u_int=3"]}, {"params": "d.k=2"},
+                                {"params": {"d.k": 2}}])
+def test_api_takes_one_record_name_and_cli_style_params(fmus, no_instantiation, kw):
+    with pytest.raises(AssertionError, match="to be instantiated"):  # got that far
+        cosim.simulate(system(fmus, ("s.y_mm", "d.u_m")), stop=0.01, step=0.001, **kw)
+
+
+@pytest.mark.filterwarnings("ignore::cosim.CosimWarning")
+@pytest.mark.parametrize("params, exc, message", [
+    ({"d.k": True}, SystemDescriptionError, "parameter 'd.k': True is a bool, not a valid Real"),
+    ({"d.u_int": False}, SystemDescriptionError,
+     "parameter 'd.u_int': False is a bool, not a valid Integer"),
+    (["d.k"], SystemDescriptionError, "params 'd.k': expected COMPONENT.VARIABLE=VALUE"),
+    ([42], cosim.CosimError, "params 42: expected 'COMPONENT.VARIABLE=VALUE' or a (name, value) pair"),
+    (7, TypeError, "params: expected a dict or a list of 'COMPONENT.VARIABLE=VALUE', not int"),
+])
+def test_api_refuses_bool_numbers_and_malformed_params(fmus, no_instantiation, params, exc, message):
+    with pytest.raises(exc) as info:
+        cosim.simulate(system(fmus, ("s.y_mm", "d.u_m")), stop=0.01, step=0.001, params=params)
+    assert str(info.value) == message and isinstance(info.value, cosim.CosimError)
+
+
+def test_api_out_that_cannot_be_written_fails_before_the_run(fmus, no_instantiation, tmp_path):
+    from cosim.errors import OutputError
+
+    (tmp_path / "file").write_text("")
+    with pytest.raises(OutputError) as info:
+        cosim.simulate(system(fmus, ("s.y_mm", "d.u_m")), stop=0.01, step=0.001,
+                       out=tmp_path / "file" / "x.csv")
+    assert str(info.value) == f"cannot write {tmp_path / 'file' / 'x.csv'}: {tmp_path / 'file'}: Not a directory"
 
 
 @pytest.mark.filterwarnings("ignore::cosim.CosimWarning")  # the unconnected inputs

@@ -56,9 +56,17 @@ def systems(tmp_path_factory):
                                "chain", fail_at=0.0045)
     out["bound_output"] = run_fresh("tests.cosim_tasks:write_system", fmu,
                                     str(d / "bound_output.ssd"), "chain", bind={"y": 1.0})
+    out["misspelt_binding"] = run_fresh("tests.cosim_tasks:write_system", fmu,
+                                        str(d / "misspelt_binding.ssd"), "chain",
+                                        bind={"slop": 1.0})
     (d / "sub").mkdir()
     (d / "sub" / "missing.ssd").write_text(MISSING_FMU_SSD)
     out["missing"] = str(d / "sub" / "missing.ssd")
+    chain = Path(out["chain"]).read_text()
+    (d / "misspelt_fmu.ssd").write_text(chain.replace("CosimTestBlock.fmu", "CosimTestBlok.fmu", 1))
+    out["misspelt_fmu"] = str(d / "misspelt_fmu.ssd")
+    (d / "a_file").write_text("not a directory\n")
+    out["file"] = str(d / "a_file")
     return out
 
 
@@ -150,13 +158,73 @@ def test_info_check_and_export_then_run_the_archive(systems, tmp_path):
                                  "those of gain: a, b, fail_at, ramp0, slope, u"]),
     (["check", "{bound_output}"], ["parameter binding in", "bound_output.ssd: gain.y is an output",
                                    "those of gain: a, b, fail_at, ramp0, slope, u"]),
+    (["run", "{misspelt_binding}"], ["parameter binding in", "misspelt_binding.ssd: gain.slop",
+                                     "has no variable 'slop'", "closest: 'slope'"]),
+    (["check", "{misspelt_binding}"], ["gain.slop", "closest: 'slope'"]),
+    (["run", "{misspelt_fmu}"], ["'src'", "CosimTestBlok.fmu not found",
+                                 "closest in fmus: 'CosimTestBlock.fmu'"]),
+    (["run", "{fmu}"], ["CosimTestBlock.fmu: an FMU, not a system", ".ssd or .ssp",
+                        "`cosim info {fmu}` describes an FMU"]),
+    (["check", "{fmu}"], ["an FMU, not a system", "`cosim info {fmu}`"]),
+    (["run", "{dir}/notes.txt"], ["notes.txt: a .txt file, not a system", ".ssd or .ssp",
+                                  "`cosim info FILE.fmu` describes an FMU"]),
     (["info", "{dir}/nope.fmu"], ["nope.fmu"]),
     (["export", "{chain}", "--out", "{dir}/x.zip"], [".ssp"]),
     (["frobnicate"], ["frobnicate"]),
 ])
 def test_user_errors_are_one_line_with_exit_status_2(systems, args, fragments):
     proc = cosim(*[a.format(**systems) for a in args])
-    assert_user_error(proc, *fragments)
+    assert_user_error(proc, *[f.format(**systems) for f in fragments])
+
+
+def test_misspelt_fmu_source_is_one_error_not_one_per_connection(systems):
+    check = cosim("check", systems["misspelt_fmu"])
+    assert check.returncode == 2
+    errors = [line for line in check.stdout.splitlines() if line.startswith("error:")]
+    assert len(errors) == 1 and "closest in fmus: 'CosimTestBlock.fmu'" in errors[0], check.stdout
+    assert "cosim build" not in check.stdout and check.stdout.endswith("1 error(s)\n")
+    assert "warning: input gain.u" not in check.stdout  # its source is the missing FMU
+
+
+# -- output paths that cannot be written: one line naming the path and the reason ---
+
+@pytest.mark.parametrize("args, fragments", [
+    (["run", "{chain}", "--out", "{file}/x.csv"], ["cannot write {file}/x.csv: {file}: Not a directory"]),
+    (["run", "{chain}", "--plot", "{file}/x.png"], ["cannot write {file}/x.png: {file}: Not a directory"]),
+    (["run", "{chain}", "--out", "{file}/deeper/x.csv"], ["{file}/deeper/x.csv: {file}: Not a directory"]),
+    (["run", "{chain}", "--out", "{dir}"], ["cannot write {dir}: Is a directory"]),
+    (["export", "{chain}", "--out", "{file}/q.ssp"], ["cannot write {file}/q.ssp: {file}: Not a directory"]),
+    (["build", "--out", "{file}"], ["cannot write {file}: Not a directory"]),
+    (["paper", "--out", "{file}"], ["cannot write {file}: Not a directory"]),
+])
+def test_unwritable_output_path_is_one_line(systems, args, fragments):
+    proc = cosim(*[a.format(**systems) for a in args])
+    assert_user_error(proc, *[f.format(**systems) for f in fragments])
+    assert Path(systems["file"]).read_text() == "not a directory\n"
+
+
+@pytest.mark.skipif(not Path("/proc/self").is_dir(), reason="needs Linux /proc")
+def test_output_the_os_refuses_at_write_time_is_one_line(systems):
+    # /proc looks writable to root (os.access), so only the open itself fails
+    proc = cosim("run", systems["chain"], "--out", "/proc/x.csv", "--stop", "0.002")
+    assert_user_error(proc, "cannot write /proc/x.csv: ")
+
+
+def test_an_oserror_elsewhere_is_not_taken_for_an_output_error(monkeypatch, tmp_path):
+    from cosim import cli
+    from cosim.errors import output_error
+
+    out = tmp_path / "out" / "x.csv"
+    elsewhere = FileNotFoundError(2, "No such file or directory", str(tmp_path / "model.fmu"))
+    assert output_error(elsewhere, [out]) is None
+    inside = PermissionError(13, "Permission denied", str(tmp_path / "out"))
+    assert str(output_error(inside, [out])) == f"cannot write {out}: {tmp_path / 'out'}: Permission denied"
+
+    def buggy(args):
+        raise elsewhere
+    monkeypatch.setitem(cli._COMMANDS, "export", buggy)
+    with pytest.raises(FileNotFoundError):  # a bug keeps its traceback
+        cli.main(["export", "x.ssd", "--out", str(tmp_path / "x.ssp")])
 
 
 needs_fmus = pytest.mark.skipif(not (ROOT / "build" / "fmus" / "QuarterCar.fmu").exists(),

@@ -1,4 +1,6 @@
 """SSP reading and writing (cosim/ssp.py, cosim/sspwrite.py) and the example systems."""
+import os
+import stat
 import zipfile
 from fractions import Fraction
 from pathlib import Path
@@ -231,3 +233,65 @@ def test_system_built_in_code_is_identified_by_the_sha256_of_its_canonical_ssd(t
         ident = api._identity(str(path), ssp.read(path))
         assert ident == {"file": str(path.resolve()), "sha256_of": "file",
                          "sha256": hashlib.sha256(path.read_bytes()).hexdigest()}
+
+
+def test_save_takes_the_path_of_a_system_and_refuses_other_things(tmp_path):
+    import cosim
+
+    ssd = ssp.write(sample(tmp_path), tmp_path / "sys" / "t.ssd")
+    for given in (str(ssd), ssd):
+        same(ssp.read(ssd), cosim.load(cosim.save(given, tmp_path / "copy" / "t.ssd")))
+    same(ssp.read(ssd), cosim.load(cosim.save(ssd, tmp_path / "t.ssp")))  # packs the FMUs
+    with pytest.raises(cosim.CosimError) as info:
+        cosim.save(42, tmp_path / "x.ssd")
+    assert isinstance(info.value, TypeError)
+    assert str(info.value) == "save: expected a cosim.System or the path of an .ssd/.ssp, not int"
+
+
+@pytest.mark.parametrize("name", ["t.ssd", "t.ssp"])
+@pytest.mark.parametrize("umask", [0o022, 0o002, 0o077])
+def test_written_files_get_the_umask_mode(tmp_path, name, umask):
+    old = os.umask(umask)
+    try:
+        path = ssp.write(sample(tmp_path), tmp_path / name)
+        path = ssp.write(sample(tmp_path), tmp_path / name)  # also when it replaces one
+    finally:
+        os.umask(old)
+    assert stat.S_IMODE(path.stat().st_mode) == 0o666 & ~umask
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []  # no leftovers
+
+
+def test_save_to_a_path_that_cannot_be_written_is_one_line(tmp_path):
+    import cosim
+    from cosim.errors import OutputError
+
+    (tmp_path / "file").write_text("")
+    for name in ("x.ssd", "x.ssp"):
+        with pytest.raises(OutputError) as info:
+            cosim.save(sample(tmp_path), tmp_path / "file" / name)
+        assert str(info.value) == \
+            f"cannot write {tmp_path / 'file' / name}: {tmp_path / 'file'}: Not a directory"
+
+
+def test_error_inside_an_ssp_names_the_archive(tmp_path):
+    archive = tmp_path / "bad.ssp"
+    with zipfile.ZipFile(archive, "w") as zf:
+        zf.writestr("SystemStructure.ssd", HEAD + '<ssd:System name="s"><ssd:Wires/></ssd:System>\n'
+                    "</ssd:SystemStructureDescription>\n")
+    with pytest.raises(SystemDescriptionError) as info:
+        ssp.read(archive)
+    assert str(info.value).startswith(f"{archive}/SystemStructure.ssd:3: ")
+    assert "cosim-" not in str(info.value)  # not the cache it is extracted to
+
+
+@pytest.mark.parametrize("name, what, info", [
+    ("Tyre.fmu", "an FMU", "Tyre.fmu"), ("notes.txt", "a .txt file", "FILE.fmu"),
+    ("system", "a suffix-less file", "FILE.fmu")])
+def test_only_ssd_and_ssp_are_systems(tmp_path, name, what, info):
+    path = tmp_path / name
+    path.write_bytes(b"PK\x03\x04")
+    with pytest.raises(SystemDescriptionError) as exc:
+        ssp.read(path)
+    shown = str(path) if info != "FILE.fmu" else info
+    assert str(exc.value) == (f"{path}: {what}, not a system: run, check and export need an "
+                              f".ssd or .ssp system; `cosim info {shown}` describes an FMU")
