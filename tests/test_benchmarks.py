@@ -88,9 +88,11 @@ def test_fmi_clock_sums_by_name():
     assert c.total == 3.75 and c.stepping() == 1.75
 
 
-def test_run_process_returns_the_json_line_and_reports_failures():
-    wall, cpu, out = run_process([sys.executable, "-c", "print('x'); print('{\"a\": 1}')"])
-    assert out == {"a": 1} and wall > 0 and cpu >= 0
+def test_run_process_returns_the_last_json_line_and_reports_failures():
+    code = "print('x'); print('{\"a\": 0}'); print('{\"a\": 1}'); print('done')"
+    _, _, out = run_process([sys.executable, "-c", code])
+    assert out == {"a": 1}  # the last line that is JSON, other output skipped
+    assert run_process([sys.executable, "-c", "print('no json')"])[2] is None
     with pytest.raises(RuntimeError, match="boom"):
         run_process([sys.executable, "-c", "import sys; sys.exit('boom')"])
 
@@ -147,16 +149,31 @@ def test_n_independent_cars_each_move_like_one(tmp_path):
 
 @needs_fmus
 def test_timing_slaves_count_the_fmi_calls_of_the_schedule():
-    # quarter_car_passive: road, tyre, car step every 1 ms; per step the master gets
-    # road (z_r, v_r), car (z_u, v_u, ...), tyre (F_tyre, ...) and sets tyre's and car's
-    # inputs: 3 steps, 2 sets; a get batch per component and type.
+    # quarter_car_passive over 0.1 s at 1 ms: road, tyre, car step 100 times. The
+    # Gauss-Seidel sweep after each step (cosim/algorithm.py): get road (z_r, v_r) and
+    # the car's outputs that do not depend on F_tyre (z_u, v_u, a_s, ...), set the
+    # tyre's inputs, get the tyre (F_tyre, defl_tyre: Real; contact: Boolean), set the
+    # car's F_tyre, get the car's a_u (feedthrough of F_tyre): per step 2 SetReal,
+    # 4 GetReal, 1 GetBoolean. Initialization runs the same sweep twice (in and after the
+    # initialization mode) and sets the SSD's parameters first: road kind (SetString),
+    # amplitude, t0, duration and the car's F_act (4 SetReal).
     out = run_fresh("tests.bench_tasks:instrumented", str(EXAMPLES / "quarter_car_passive.ssd"), 0.1)
     calls = out["fmi_calls"]
-    assert calls["fmi2DoStep"] == 3 * 100
-    assert calls["fmi2SetReal"] >= 2 * 100
+    steps = 100
+    assert calls["fmi2DoStep"] == 3 * steps
+    assert calls["fmi2SetReal"] == 2 * steps + 2 * 2 + 4
+    assert calls["fmi2GetReal"] == 4 * steps + 2 * 4
+    assert calls["fmi2GetBoolean"] == 1 * steps + 2 * 1
+    assert calls["fmi2SetString"] == 1
     assert calls["fmi2Instantiate"] == 3
-    assert 0.0 < out["fmi_stepping"] < out["stepping"] <= out["simulate"]
-    assert out["samples"] == 101
+    assert out["samples"] == steps + 1
+    # the report adds up what the clock holds: a time per call name that was counted,
+    # the total of them all, and the stepping part of the per-step names only
+    seconds = out["fmi_seconds"]
+    assert set(seconds) == set(calls)
+    assert out["fmi_total"] == pytest.approx(sum(seconds.values()), rel=1e-12)
+    per_step = ("fmi2DoStep", "fmi2GetReal", "fmi2SetReal", "fmi2GetBoolean")
+    assert out["fmi_stepping"] == pytest.approx(sum(seconds[n] for n in per_step), rel=1e-12)
 
 
 @needs_fmus
@@ -207,3 +224,13 @@ def test_libcosim_runs_the_shared_export(tmp_path):
     _, _, out = run_process([sys.executable, "-m", "benchmarks.worker", "libcosim", str(ssd),
                              "--stop", "0.05"])
     assert out["slaves"] == 7 and out["time"] == pytest.approx(0.05)
+    # The worker reports only timings, so check that what it runs computes our numbers:
+    # the same export in libcosim (Jacobi-like) and in our master (Jacobi) over the bump
+    # (0.5 s + 0.25 s: at 0.8 s the car and the chamber are far from rest).
+    cols = ["car.z_s", "car.defl", "actuator.p", "controller.v_reg", "reservoir.m_used"]
+    theirs = run_fresh("tests.interop_tasks:libcosim_run_ssp", str(ssd), 1e-3, 0.8, cols)
+    ours = run_fresh("tests.interop_tasks:simulate", str(ssd), cols, "jacobi", 0.8)
+    assert theirs["ok"]
+    assert abs(ours["car.z_s"][-1]) > 1e-3 and abs(ours["actuator.p"][-1] - 551356.0) > 1e3
+    for c in cols:
+        assert theirs["values"][c] == pytest.approx(ours[c][-1], rel=1e-9), c
