@@ -182,6 +182,15 @@ def test_reduced_report_runs(tmp_path):
     assert np.ptp(parent["lqr.F_des"]) > 1e3  # the step did excite the car
     m = analysis.pressure_metrics(replayed)
     assert 0 < m["lag"] < 20 and m["air"] > 0
+    # Air is conserved between the units: the reservoir holds the actuator's m_dot (its
+    # mean supply flow over the step just taken) over the next step, so what it reports
+    # used is the left rectangle sum of the recorded m_dot, and "air" is its total, g.
+    t, m_dot = replayed["time"], replayed["actuator.m_dot"]
+    used = np.concatenate([[0.0], np.cumsum(m_dot[:-1] * np.diff(t))])
+    assert used[-1] > 1e-4  # the step drew air, kg
+    np.testing.assert_allclose(replayed["reservoir.m_used"], used, rtol=1e-9,
+                               atol=1e-12 * used[-1])
+    assert m["air"] == pytest.approx(used[-1] * 1e3, rel=1e-9)
 
 
 def test_failed_run_is_one_line_naming_the_run(tmp_path):
