@@ -5,6 +5,8 @@ communication step with adaptive Dormand–Prince 5(4) sub-steps, evaluating the
 of the regulator, orifice and chamber model in ``pneumatic`` (eqs 12–19,
 docs/physics.md §4).
 """
+import math
+
 from .pneumatic import (chamber_mass_flow, chamber_temperature, chamber_volume,
                         pressure_rate, regulator_area)
 
@@ -68,8 +70,9 @@ class Actuator:
     def __init__(self, params, p0=None, *, atol=1e-3, rtol=1e-9):
         self.params = params
         self.p = params.p_atm + params.p_bias if p0 is None else float(p0)
-        if not self.p > 0.0:
-            raise ValueError(f"PneumaticActuator: initial pressure p0 must be > 0 Pa, got {p0!r}")
+        if not 0.0 < self.p < math.inf:
+            raise ValueError("PneumaticActuator: initial pressure p0 must be finite and > 0 Pa, "
+                             f"got {p0!r}")
         self.m_dot = 0.0
         self.m_vented = 0.0
         self.atol = atol

@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 
-from .units import G, kgf_per_mm
+from .units import G, check_finite, kgf_per_mm, require_finite
 
 #: Table I weights ρ1..ρ6 of index (8), on α1², α̇1², α2², α̇2², Fr², Fl².
 RHO_HALF = (16.0, 16.0, 4e4, 16.0, 1e-9, 1e-9)
@@ -72,6 +72,7 @@ class HalfCarParams:
     g: float = G
 
     def __post_init__(self):
+        require_finite(self)
         for f in fields(self):
             v = getattr(self, f.name)
             may_be_zero = f.name in _MAY_BE_ZERO
@@ -183,4 +184,6 @@ def lqr_weights(p, rho=RHO_HALF):
     rho = np.asarray(rho, dtype=float)
     if rho.shape != (6,):
         raise ValueError(f"half-car rho needs 6 weights, got {rho.size}")
+    for i, w in enumerate(rho):
+        check_finite(f"half-car rho{i + 1}", w)
     return np.diag(rho[:4]), np.zeros((4, 2)), np.diag(rho[4:])

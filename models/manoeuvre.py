@@ -21,6 +21,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .units import require_finite
+
 KINDS = ("none", "dlc", "step", "pulse")
 
 
@@ -60,6 +62,10 @@ class ManoeuvreParams:
     t0: float = 0.5
     amplitude: float = 1.0
     duration: float = 1.0
+
+    def __post_init__(self):
+        # the other checks depend on the kind and are made by Manoeuvre (``_check``)
+        require_finite(self)
 
 
 def _cycloid_ay(xi, length, offset, speed):

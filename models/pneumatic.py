@@ -11,7 +11,7 @@ import math
 from dataclasses import dataclass
 from functools import cached_property
 
-from .units import P_ATM
+from .units import P_ATM, require_finite
 
 
 class ChamberVolumeError(ValueError):
@@ -61,6 +61,7 @@ class PneumaticParams:
     p_bias: float = 450e3
 
     def __post_init__(self):
+        require_finite(self)
         for name in ("T0", "R", "Cd", "p_atm", "Ab", "h0", "k_reg", "kpa_per_volt", "v_max"):
             if not getattr(self, name) > 0.0:
                 raise ValueError(f"PneumaticParams.{name} must be > 0, got {getattr(self, name)!r}")

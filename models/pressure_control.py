@@ -10,6 +10,7 @@ from dataclasses import dataclass
 
 from .pneumatic import (chamber_temperature, chamber_volume, orifice_mass_flow,
                         pressure_rate)
+from .units import require_finite
 
 
 @dataclass(frozen=True)
@@ -28,6 +29,7 @@ class PressureControlParams:
     tau_d: float = 0.002
 
     def __post_init__(self):
+        require_finite(self)
         if not self.C > 0.0:
             raise ValueError(f"PressureControlParams.C must be > 0, got {self.C!r}")
         if not self.tau_d >= 0.0:

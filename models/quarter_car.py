@@ -16,7 +16,7 @@ import math
 
 import numpy as np
 
-from .units import kgf_per_mm
+from .units import check_finite, kgf_per_mm, require_finite
 
 #: Table I weights (ρ1..ρ4) of index (4), on (zs-zu)², żs², (zu-zr)², żu².
 RHO_QUARTER = (1e4, 100.0, 1.5e5, 100.0)
@@ -55,6 +55,7 @@ class QuarterCarParams:
     bs: float = 2.0 * _ZETA * math.sqrt(_KS * _MS)
 
     def __post_init__(self):
+        require_finite(self)
         for name in ("Ms", "Mu", "ks", "kt"):
             if not getattr(self, name) > 0.0:
                 raise ValueError(f"QuarterCarParams.{name} must be > 0, "
@@ -131,6 +132,8 @@ def lqr_weights(p, rho=RHO_QUARTER):
     rho = np.asarray(rho, dtype=float)
     if rho.shape != (4,):
         raise ValueError(f"quarter-car rho needs 4 weights, got {rho.size}")
+    for i, w in enumerate(rho):
+        check_finite(f"quarter-car rho{i + 1}", w)
     C1, D1 = sprung_acceleration_output(p)
     return C1.T @ C1 + np.diag(rho), C1.T @ D1, D1.T @ D1
 

@@ -7,7 +7,7 @@ cut-in/cut-out hysteresis refills it at a constant mass rate.
 """
 from dataclasses import dataclass
 
-from .units import P_ATM
+from .units import P_ATM, require_finite
 
 
 @dataclass(frozen=True)
@@ -44,6 +44,7 @@ class ReservoirParams:
     m_dot_compressor: float = 0.008
 
     def __post_init__(self):
+        require_finite(self)
         for name in ("V", "p0", "T0", "R"):
             if not getattr(self, name) > 0.0:
                 raise ValueError(f"ReservoirParams.{name} must be > 0, got {getattr(self, name)!r}")

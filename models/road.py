@@ -28,6 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .iso8608 import ISO_CLASSES, N0, SineSum, iso8608_profile, iso8608_psd  # noqa: F401
+from .units import require_finite
 
 KINDS = ("none", "impulse", "step", "pulse", "bump", "sweep", "iso8608")
 
@@ -84,6 +85,10 @@ class RoadParams:
     sweep_time: float = 20.0
     fade: float = 1.0
 
+    def __post_init__(self):
+        # the other checks depend on the kind and are made by Road (``_check``)
+        require_finite(self)
+
 
 def half_cosine_bump(t, amplitude=0.05, t0=0.5, duration=0.25):
     """Half-cosine bump zr = (A/2)(1 − cos(2π(t − t0)/T)) on [t0, t0 + T], 0 elsewhere.
@@ -138,8 +143,6 @@ def _check(params):
     p = params
     if p.kind not in KINDS:
         raise ValueError(f"RoadParams.kind: '{p.kind}' is not one of {', '.join(KINDS)}")
-    if not np.isfinite(p.amplitude):
-        raise ValueError(f"RoadParams.amplitude must be finite, got {p.amplitude}")
     need_positive = {"impulse": ("width",), "bump": ("duration",), "pulse": ("duration",),
                      "sweep": ("f_start", "f_end", "sweep_time"), "iso8608": ("speed",)}
     for name in need_positive.get(p.kind, ()):

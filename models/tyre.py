@@ -5,7 +5,7 @@ from another tool can replace it. Force conventions are those of docs/interfaces
 """
 from dataclasses import dataclass
 
-from .units import G, kgf_per_mm
+from .units import G, kgf_per_mm, require_finite
 
 
 @dataclass(frozen=True)
@@ -28,6 +28,7 @@ class TyreParams:
     F_static: float = (2305.0 + 325.0) * G
 
     def __post_init__(self):
+        require_finite(self)
         if not self.kt > 0.0:
             raise ValueError(f"TyreParams.kt must be > 0, got {self.kt!r}")
         if not self.ct >= 0.0:

@@ -2,7 +2,11 @@
 
 One concept, one place: every other module takes its constants from here, so the
 paper's Table II reading (kgf/mm, docs/physics.md §3) is decided in a single spot.
+It also holds the one check every parameter dataclass makes first: :func:`require_finite`.
 """
+import dataclasses
+import math
+import numbers
 
 #: Standard gravity as used by the kilogram-force, N per kgf (exact by definition).
 KGF = 9.80665
@@ -36,3 +40,43 @@ def kgf_per_mm(x):
     411879
     """
     return x * KGF * 1000.0
+
+
+def require_finite(params):
+    """Raise a one-line ValueError naming the first number field of ``params`` that is
+    not finite (NaN, +inf or -inf).
+
+    Every parameter dataclass of ``models`` calls this first in ``__post_init__``, so a
+    value like ``1e400`` (read as inf) is refused as NaN is, before the range checks
+    (which ``inf > 0`` would pass). No field takes infinity as a meaning: where one
+    might (a pulse that never ends, a compressor that never cuts out, a tyre that never
+    lifts off) another kind or a large finite value says it without inf's arithmetic
+    (``inf * 0`` is NaN).
+
+    Parameters
+    ----------
+    params : dataclass instance
+        Its ``int``/``float`` fields are checked; strings and booleans pass.
+
+    Examples
+    --------
+    >>> from models.tyre import TyreParams
+    >>> TyreParams(kt=float("inf"))
+    Traceback (most recent call last):
+    ...
+    ValueError: TyreParams.kt must be finite, got inf
+    """
+    for f in dataclasses.fields(params):
+        v = getattr(params, f.name)
+        if isinstance(v, numbers.Real):
+            check_finite(f"{type(params).__name__}.{f.name}", v)
+
+
+def check_finite(name, value):
+    """Raise ``ValueError("<name> must be finite, got <value>")`` for NaN or ±inf.
+
+    The one message of :func:`require_finite`, for values that are not dataclass fields
+    (the LQR weights ``rho``).
+    """
+    if not math.isfinite(value):
+        raise ValueError(f"{name} must be finite, got {float(value)!r}")
