@@ -238,3 +238,62 @@ def build_once(base):
 def batch(calls):
     """Run several tasks of this module in one child: ``[(name, args, kwargs)]``."""
     return [globals()[name](*args, **kwargs) for name, args, kwargs in calls]
+
+
+def run_system(components, stop=0.01, step=1e-3, params=None, record=None, connect=(),
+               cwd=None):
+    """Run ``components`` = {name: (fmu, parameters)} with the project's master.
+
+    ``connect`` lists ``(start, end)`` pairs; ``cwd`` is the directory to run in (for
+    relative file parameters). Returns ``("ok", {column: list})`` or ``("error",
+    message)`` for a ``CosimError``.
+    """
+    import os
+    import warnings
+
+    import cosim
+    from cosim.errors import CosimError
+
+    s = cosim.System("probe")
+    for name, (fmu, parameters) in components.items():
+        s.add_component(name, fmu, parameters=parameters)
+    for start, end in connect:
+        s.connect(start, end)
+    old = os.getcwd()
+    if cwd is not None:
+        os.chdir(cwd)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            res = cosim.simulate(s, stop=stop, step=step, params=params, record=record)
+        return "ok", {c: [float(x) for x in res[c]] for c in res.columns}
+    except CosimError as exc:
+        return "error", str(exc)
+    finally:
+        os.chdir(old)
+
+
+def refusals(fmu, values):
+    """For each ``{parameter: value}`` in ``values``, the error of a one-unit run
+    (None if it ran)."""
+    out = []
+    for parameters in values:
+        status, value = run_system({"u": (fmu, parameters)})
+        out.append(value if status == "error" else None)
+    return out
+
+
+def run_ssd(ssd, params, stop=0.01):
+    """Run the system file ``ssd`` with ``params`` overrides: as :func:`run_system`."""
+    import warnings
+
+    import cosim
+    from cosim.errors import CosimError
+
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            res = cosim.simulate(ssd, stop=stop, params=params)
+        return "ok", {c: [float(x) for x in res[c]] for c in res.columns}
+    except CosimError as exc:
+        return "error", str(exc)

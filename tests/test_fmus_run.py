@@ -2,6 +2,8 @@
 whole-state save/restore, accuracy against closed forms and independent solvers,
 independent instances, and no module collision with a foreign PythonFMU FMU."""
 import math
+import shutil
+import zipfile
 
 import numpy as np
 import pytest
@@ -45,6 +47,10 @@ def test_simulate_fmu_runs_every_unit(fmu_dir, csv_file):
              for u in UNITS]
     for unit, (names, rows) in zip(UNITS, run_fresh("tests.fmu_tasks:batch", calls)):
         a = np.array(rows)
+        if unit == "Table":   # y[3].. have no column in the file: NaN, not a made-up 0
+            absent = [names.index(f"y[{k}]") for k in range(3, 9)]
+            assert np.all(np.isnan(a[:, absent])), names
+            a = np.delete(a, absent, axis=1)
         assert a.shape[0] == 201 and np.all(np.isfinite(a)), unit
         assert np.allclose(a[:, 0], np.arange(201) * 5e-3), unit
 
@@ -90,7 +96,8 @@ def test_save_step_restore_step_is_bit_identical(fmu_dir, csv_file, serialize):
     calls = [("save_restore", (_fmu(fmu_dir, u), starts.get(u, {}), seq, 2e-3, 7, 9),
               {"serialize": serialize}) for u, seq in STATEFUL.items()]
     for unit, (first, second) in zip(STATEFUL, run_fresh("tests.fmu_tasks:batch", calls)):
-        assert first == second, unit                      # bitwise: floats compared ==
+        # floats compared ==, NaN equal to NaN (a Table's outputs past the file's columns)
+        assert np.array_equal(first, second, equal_nan=True), unit
         assert len({tuple(r) for r in first}) > 1, unit   # and the trace really moved
 
 
@@ -350,7 +357,7 @@ def test_signal_units_and_algebraic_units_against_closed_forms(fmu_dir, csv_file
     t, y1, y2 = np.array(table[1])[:, :3].T
     assert np.allclose(y1, np.interp(t, [0, 1, 3], [0, 2, -2]), atol=1e-12)
     assert np.allclose(y2, np.interp(t, [0, 1, 3], [10, 10, 20]), atol=1e-12)
-    assert np.all(np.array(table[1])[:, 3:-1] == 0.0)      # y[3].. unused, n_columns last
+    assert np.all(np.isnan(np.array(table[1])[:, 3:-1]))   # y[3].. absent, n_columns last
     a_y = np.array(dlc[1])[:, 1]
     V = 50 / 3.6                                           # docs/physics.md §6, x 1/10
     assert abs(a_y).max() == pytest.approx(0.1 * V**2 * 2 * np.pi * 3.5 / 25**2, rel=1e-3)
@@ -392,3 +399,91 @@ def test_no_collision_with_a_foreign_pythonfmu_fmu(fmu_dir, foreign_fmu, ours_fi
     assert F == pytest.approx(2.0e5 * 0.01)  # our tyre with kt set, z_r = 1 cm
     assert models_file is not None and "pneusim" not in models_file
     assert fmus_mods == []                  # no top-level fmus from our FMU
+
+
+def _real_parameters(fmu):
+    md = read_model_description(fmu, validate=False)
+    return [v.name for v in md.modelVariables if v.causality == "parameter" and v.type == "Real"]
+
+
+def test_every_real_parameter_refuses_inf_and_nan(fmu_dir):
+    """``--param car.Ms=1e400`` is inf: refused at initialization like 0, -5 and NaN, by
+    every unit and every Real parameter, in one line naming the parameter."""
+    units = [u for u in UNITS if u != "Table"]
+    calls, expected = [], []
+    for u in units:
+        names = _real_parameters(_fmu(fmu_dir, u))
+        assert names, u
+        values = [{n: math.inf} for n in names] + [{names[0]: -math.inf}, {names[-1]: math.nan}]
+        calls.append(("refusals", (_fmu(fmu_dir, u), values), {}))
+        expected.append([(n, "inf") for n in names] + [(names[0], "-inf"), (names[-1], "nan")])
+    for unit, want, got in zip(units, expected, run_fresh("tests.fmu_tasks:batch", calls)):
+        for (name, text), message in zip(want, got):
+            assert message is not None, f"{unit}.{name} = {text} ran"
+            assert f"{name} must be finite, got {text}" in message, message
+            assert "\n" not in message
+
+
+def _csv(path, columns):
+    path.write_text("time," + ",".join(f"c{k}" for k in range(1, columns + 1)) + "\n"
+                    + "".join(f"{t}," + ",".join(str(t * k) for k in range(1, columns + 1))
+                              + "\n" for t in (0, 1, 2)))
+    return path
+
+
+def test_table_too_few_columns_for_min_columns_is_an_initialization_error(fmu_dir, tmp_path):
+    """replay_quarter_car.ssd reads y[1] .. y[3]: with min_columns = 3 a one-column file
+    is refused, naming the file, its columns and the first output without one."""
+    one = _csv(tmp_path / "one.csv", 1)
+    three = _csv(tmp_path / "three.csv", 3)
+    table = _fmu(fmu_dir, "Table")
+    calls = [("run_system", ({"table": (table, {"file": str(f), "min_columns": m})},), {})
+             for f, m in ((one, 3), (one, 1), (three, 3), (three, 0), (three, 9))]
+    short, fits, exact, unchecked, too_many = run_fresh("tests.fmu_tasks:batch", calls)
+    assert short[0] == "error" and "\n" not in short[1]
+    assert f"{one} has 1 data column, but min_columns = 3: y[2] has no column" in short[1]
+    assert fits[0] == exact[0] == unchecked[0] == "ok"
+    assert fits[1]["table.y[1]"][-1] == pytest.approx(0.01)
+    assert np.isnan(fits[1]["table.y[2]"]).all()
+    assert exact[1]["table.y[3]"][-1] == pytest.approx(0.03)
+    assert too_many[0] == "error" and "min_columns must be 0 .. 8" in too_many[1]
+
+
+def test_replay_system_with_a_one_column_file(fmu_dir, tmp_path):
+    """The reported case: the replay system with a one-column file no longer runs. With
+    min_columns it is refused at the table; without, the NaN of the missing y[2] stops
+    the controller (a 0 used to pass for the deflection)."""
+    import cosim.ssp
+    from examples.paper import replay
+
+    one = _csv(tmp_path / "one.csv", 1)
+    system = replay.build_system("quarter", fmu_dir=fmu_dir)
+    ssd = tmp_path / "replay.ssd"
+    cosim.ssp.write(system, ssd)
+    calls = [("run_ssd", (str(ssd), {"table.file": str(one), "table.min_columns": 3}), {}),
+             ("run_ssd", (str(ssd), {"table.file": str(one)}), {})]
+    checked, unchecked = run_fresh("tests.fmu_tasks:batch", calls)
+    assert checked[0] == "error" and "component 'table'" in checked[1]
+    assert "has 1 data column, but min_columns = 3: y[2] has no column" in checked[1]
+    assert unchecked[0] == "error" and "nan" in unchecked[1]
+
+
+def test_table_relative_file_is_looked_up_in_cwd_then_resources(fmu_dir, tmp_path):
+    work = tmp_path / "work"
+    work.mkdir()
+    _csv(work / "here.csv", 2)
+    # a Table FMU that ships a file in its resources, as a user may package one
+    shipped = tmp_path / "TableWithData.fmu"
+    shutil.copy(_fmu(fmu_dir, "Table"), shipped)
+    with zipfile.ZipFile(shipped, "a") as z:
+        z.writestr("resources/shipped.csv", "time,x\n0,5\n1,5\n")
+        z.writestr("resources/here.csv", "time,x\n0,-1\n1,-1\n")   # cwd wins over this
+    calls = [("run_system", ({"t": (str(shipped), {"file": f})},), {"cwd": str(work)})
+             for f in ("here.csv", "shipped.csv", "nowhere.csv")]
+    here, res, missing = run_fresh("tests.fmu_tasks:batch", calls)
+    assert here[0] == "ok" and here[1]["t.y[2]"][-1] == pytest.approx(0.02)
+    assert res[0] == "ok" and res[1]["t.y[1]"][0] == 5.0
+    assert missing[0] == "error" and "\n" not in missing[1]
+    message = missing[1]
+    assert f"not in the current directory ({work / 'nowhere.csv'})" in message
+    assert "nor in the FMU resources (" in message and "resources/nowhere.csv)" in message
