@@ -248,15 +248,35 @@ class FixedStepAlgorithm:
             slave.setup_experiment(self.start, self.stop)
         for slave in self.slaves.values():
             slave.enter_initialization_mode()
-        for op in full:
-            op.run(self.y)
+        try:
+            for op in full:
+                op.run(self.y)
+        except SimulationError as exc:  # a NaN fed in is the cause to name, if there is one
+            self._refuse_non_finite_inputs(f"; then {exc}")
+            raise
         for slave in self.slaves.values():
             slave.exit_initialization_mode()
         for op in full:  # outputs may be recomputed on leaving initialization
             op.run(self.y)
+        self._refuse_non_finite_inputs()
         self._full = self._compile(self.schedule, set(self.slaves), self.algorithm == "jacobi")
         self._phases = [self._phase(r) for r in range(self._cycle)]
         self.done = False
+
+    def _refuse_non_finite_inputs(self, then=""):
+        """An exchanged value that is NaN or infinite in initialization stops the run
+        there, naming its source, instead of surfacing as another unit's error (``then``:
+        that error, appended). Slots not read yet hold 0.0, so only values read count."""
+        bad = [c for c in self._connections
+               if c.start in self.slot and not math.isfinite(self.y[self.slot[c.start]])]
+        if bad:
+            c = bad[0]
+            what = "after initialization" if not then else "in initialization"
+            more = f" (and {len(bad) - 1} more connections)" if len(bad) > 1 else ""
+            raise SimulationError(
+                f"{what}, output {'.'.join(c.start)} = {self.y[self.slot[c.start]]} "
+                f"feeds {'.'.join(c.end)}{more}: an FMU gave a value that is not a finite "
+                f"number{then}")
 
     def _phase(self, r):
         """What happens at micro-tick ``m`` with ``m % cycle == r``: who steps, what runs."""

@@ -240,3 +240,28 @@ def test_fmu_reason_reaches_the_user_without_pythonfmu_wrapping():
     assert_user_error(proc, "'car'", "Ms must be > 0")
     for wrapping in ("UnitError(", "Fatal py exception", "PyObject_CallMethod", "car: car:"):
         assert wrapping not in proc.stderr, proc.stderr
+
+
+@needs_fmus
+@pytest.mark.parametrize("system, fragments", [
+    # the tyre takes a NaN road velocity without complaint: found after initialization
+    ("quarter_car_lqr", ["after initialization, output road.y[2] = nan feeds tyre.v_r"]),
+    # the actuator refuses a NaN deflection: the NaN is named first, then what it caused
+    ("replay", ["in initialization, output table.y[2] = nan feeds",
+                "then component", "defl = nan"])])
+def test_a_nan_fed_into_a_unit_in_initialization_is_named_at_its_source(tmp_path, system,
+                                                                          fragments):
+    one = tmp_path / "one.csv"
+    one.write_text("time,a\n0,0\n2,1\n")     # one data column: y[2] and beyond are NaN
+    if system == "replay":
+        args = ["examples/paper/replay_quarter_car.ssd", "--param", "table.min_columns=0"]
+        args += ["--param", f"table.file={one}"]
+    else:   # the road as a Table (z_r, v_r), given a file without the v_r column
+        import cosim as api
+        from examples.paper import pipeline
+
+        s = pipeline.table_road_system("lqr", one)
+        s.components["road"].parameters["min_columns"] = 0
+        api.save(s, tmp_path / "s.ssd")
+        args = [tmp_path / "s.ssd"]
+    assert_user_error(cosim("run", *args, "--stop", "0.01"), *fragments)
