@@ -53,7 +53,8 @@ def table_road_system(variant, csv):
 
     system = cosim.load(system_path(f"quarter_car_{variant}"))
     system.components.pop("road")
-    new = system.add_component("road", FMU_DIR / "Table.fmu", parameters={"file": str(csv)})
+    new = system.add_component("road", FMU_DIR / "Table.fmu",
+                               parameters={"file": str(csv), "min_columns": 2})
     port = {"z_r": "y[1]", "v_r": "y[2]"}
     new.connectors = {y: Connector(y, "output", "Real") for y in port.values()}
     for conn in system.connections:

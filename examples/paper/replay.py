@@ -131,7 +131,9 @@ def build_system(car, fmu_dir=None, rate=1):
         "Paper's pressure experiment: recorded force demand and deflection replayed "
         "into pressure controller, pneumatic actuator and reservoir"))
     sys.step, sys.stop_time = 1e-3, 2.0
-    sys.add_component("table", f"{fmu_dir}/Table.fmu")
+    # min_columns: the Table refuses a file without every column the system reads
+    spec = QC_REPLAY if car == "quarter" else HC_REPLAY
+    sys.add_component("table", f"{fmu_dir}/Table.fmu", parameters={"min_columns": len(spec)})
     sides = (None,) if car == "quarter" else ("r", "l")
     # One chamber leaves the reservoir's second inlet unconnected: say it is zero.
     sys.add_component("reservoir", f"{fmu_dir}/Reservoir.fmu",
