@@ -17,7 +17,7 @@ $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -e '.[test,interop]' || { \
-	  echo "warning: libcosimpy/ecospy did not install; the libcosim and ecos tests will skip" >&2; \
+	  echo "warning: libcosimpy/ecospy did not install; the libcosim and ecos tests will skip (fail under PNEUSIM_STRICT=1, as in CI)" >&2; \
 	  $(PY) -m pip install --quiet -e '.[test]'; }
 	touch $@
 
