@@ -451,8 +451,9 @@ def test_table_too_few_columns_for_min_columns_is_an_initialization_error(fmu_di
 
 def test_replay_system_with_a_one_column_file(fmu_dir, tmp_path):
     """The reported case: the replay system with a one-column file no longer runs. With
-    min_columns it is refused at the table; without, the NaN of the missing y[2] stops
-    the controller (a 0 used to pass for the deflection)."""
+    min_columns (as the replay systems set it) it is refused at the table; with the check
+    off, the master names the NaN of the missing y[2] where it enters (a 0 used to pass
+    for the deflection)."""
     import cosim.ssp
     from examples.paper import replay
 
@@ -461,11 +462,11 @@ def test_replay_system_with_a_one_column_file(fmu_dir, tmp_path):
     ssd = tmp_path / "replay.ssd"
     cosim.ssp.write(system, ssd)
     calls = [("run_ssd", (str(ssd), {"table.file": str(one), "table.min_columns": 3}), {}),
-             ("run_ssd", (str(ssd), {"table.file": str(one)}), {})]
+             ("run_ssd", (str(ssd), {"table.file": str(one), "table.min_columns": 0}), {})]
     checked, unchecked = run_fresh("tests.fmu_tasks:batch", calls)
     assert checked[0] == "error" and "component 'table'" in checked[1]
     assert "has 1 data column, but min_columns = 3: y[2] has no column" in checked[1]
-    assert unchecked[0] == "error" and "nan" in unchecked[1]
+    assert unchecked[0] == "error" and "output table.y[2] = nan feeds" in unchecked[1]
 
 
 def test_table_relative_file_is_looked_up_in_cwd_then_resources(fmu_dir, tmp_path):
