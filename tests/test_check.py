@@ -241,7 +241,9 @@ def test_a_shortened_last_step_needs_variable_steps(tmp_path, stop, rate, short,
 
 def test_info_text_of_fmu_lists_variables(fmus):
     text = inspect.info_text(fmus / "S.fmu")
-    assert "y_mm" in text and "mm" in text and "canGetAndSetFMUstate: no" in text
+    (row,) = [line.split() for line in text.splitlines() if line.split()[:1] == ["y_mm"]]
+    assert row[1:4] == ["output", "Real", "mm"]
+    assert "canGetAndSetFMUstate: no" in text
 
 
 def test_export_ssp_is_read_by_fmpy_with_fmus_inside(fmus, tmp_path):

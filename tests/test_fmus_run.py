@@ -345,7 +345,9 @@ def test_signal_units_and_algebraic_units_against_closed_forms(fmu_dir, csv_file
                             ["F_tyre", "defl_tyre", "contact"]), {}),
         ("initial_values", (_fmu(fmu_dir, "Tyre"), {"z_r": -0.05},
                             ["F_tyre", "contact"]), {}),
-        ("initial_values", (_fmu(fmu_dir, "PressureController"), {"F_des": 2000.0},
+        # the chamber already at the demanded pressure, at rest: no flow is asked for
+        ("initial_values", (_fmu(fmu_dir, "PressureController"),
+                            {"F_des": 2000.0, "p": P_ATM + P_BIAS + 2000.0 / AB},
                             ["p_des", "v_reg"]), {}),
     ]
     road, table, dlc, res, tyre, lift, ctrl = run_fresh("tests.fmu_tasks:batch", calls)
@@ -369,7 +371,9 @@ def test_signal_units_and_algebraic_units_against_closed_forms(fmu_dir, csv_file
     assert tyre[1:] == [pytest.approx(-0.01), True]
     assert lift == [pytest.approx(-(2305 + 325) * 9.81), False]
     assert ctrl[0] == pytest.approx(P_ATM + P_BIAS + 2000.0 / AB, rel=1e-12)
-    assert 0.0 <= ctrl[1] <= 10.0
+    # zero opening (eq 23 with no flow) means the regulator's set pressure is p itself:
+    # eq (12) inverted, p_set = p_atm + 90 kPa/V * v
+    assert ctrl[1] == pytest.approx(2000.0 / AB / 90e3 + P_BIAS / 90e3, rel=1e-9)
 
 
 def test_two_instances_in_one_process_stay_independent(fmu_dir):
