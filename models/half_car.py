@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 
-from .units import G, check_finite, kgf_per_mm, require_finite
+from .units import G, finite_weights, kgf_per_mm, require_finite
 
 #: Table I weights ρ1..ρ6 of index (8), on α1², α̇1², α2², α̇2², Fr², Fl².
 RHO_HALF = (16.0, 16.0, 4e4, 16.0, 1e-9, 1e-9)
@@ -181,9 +181,5 @@ def lqr_weights(p, rho=RHO_HALF):
     N : ndarray, shape (4, 2)
     R : ndarray, shape (2, 2)
     """
-    rho = np.asarray(rho, dtype=float)
-    if rho.shape != (6,):
-        raise ValueError(f"half-car rho needs 6 weights, got {rho.size}")
-    for i, w in enumerate(rho):
-        check_finite(f"half-car rho{i + 1}", w)
+    rho = finite_weights(rho, 6, "half-car")
     return np.diag(rho[:4]), np.zeros((4, 2)), np.diag(rho[4:])

@@ -16,7 +16,7 @@ import math
 
 import numpy as np
 
-from .units import check_finite, kgf_per_mm, require_finite
+from .units import finite_weights, kgf_per_mm, require_finite
 
 #: Table I weights (ρ1..ρ4) of index (4), on (zs-zu)², żs², (zu-zr)², żu².
 RHO_QUARTER = (1e4, 100.0, 1.5e5, 100.0)
@@ -129,11 +129,7 @@ def lqr_weights(p, rho=RHO_QUARTER):
     R : ndarray, shape (1, 1)
         In SI units of the state and of ``Fa`` (N).
     """
-    rho = np.asarray(rho, dtype=float)
-    if rho.shape != (4,):
-        raise ValueError(f"quarter-car rho needs 4 weights, got {rho.size}")
-    for i, w in enumerate(rho):
-        check_finite(f"quarter-car rho{i + 1}", w)
+    rho = finite_weights(rho, 4, "quarter-car")
     C1, D1 = sprung_acceleration_output(p)
     return C1.T @ C1 + np.diag(rho), C1.T @ D1, D1.T @ D1
 

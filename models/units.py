@@ -8,6 +8,8 @@ import dataclasses
 import math
 import numbers
 
+import numpy as np
+
 #: Standard gravity as used by the kilogram-force, N per kgf (exact by definition).
 KGF = 9.80665
 
@@ -80,3 +82,14 @@ def check_finite(name, value):
     """
     if not math.isfinite(value):
         raise ValueError(f"{name} must be finite, got {float(value)!r}")
+
+
+def finite_weights(rho, n, what):
+    """``rho`` as a float array of ``n`` finite weights, or a one-line ``ValueError``
+    (``"<what> rho needs n weights"``, ``"<what> rho2 must be finite"``)."""
+    rho = np.asarray(rho, dtype=float)
+    if rho.shape != (n,):
+        raise ValueError(f"{what} rho needs {n} weights, got {rho.size}")
+    for i, w in enumerate(rho):
+        check_finite(f"{what} rho{i + 1}", w)
+    return rho

@@ -212,3 +212,12 @@ def test_missing_fmus_are_refused_in_one_line(monkeypatch, tmp_path):
     monkeypatch.setattr(pipeline, "FMU_DIR", tmp_path)
     with pytest.raises(CosimError, match=r"Road\.fmu not found.*make fmus"):
         pipeline.check_inputs()
+
+
+def test_replay_tables_ask_for_every_column_their_systems_read():
+    # each replayed column is read by the system, so min_columns is the column count
+    for car, spec in (("quarter", scenarios.QC_REPLAY), ("half", scenarios.HC_REPLAY)):
+        table = replay.build_system(car).components["table"]
+        assert table.parameters["min_columns"] == len(spec), car
+    road = pipeline.table_road_system("lqr", "x.csv").components["road"]
+    assert road.parameters["min_columns"] == 2             # z_r, v_r

@@ -9,7 +9,7 @@ import time
 from pathlib import Path
 
 from . import freqresp
-from .replay import SYSTEMS, TABLE_FILE, table_from_run, table_output, write_table
+from .replay import SYSTEMS, TABLE_FILE, columns_read, table_from_run, table_output, write_table
 from .runner import PaperError, Run, ensure_dir, run_all
 from .scenarios import (EVENTS, EXAMPLES, HC_REPLAY, QC_REPLAY, STEP, event_runs, iso_runs,
                         system_path)
@@ -53,13 +53,13 @@ def table_road_system(variant, csv):
 
     system = cosim.load(system_path(f"quarter_car_{variant}"))
     system.components.pop("road")
-    new = system.add_component("road", FMU_DIR / "Table.fmu",
-                               parameters={"file": str(csv), "min_columns": 2})
+    new = system.add_component("road", FMU_DIR / "Table.fmu", parameters={"file": str(csv)})
     port = {"z_r": "y[1]", "v_r": "y[2]"}
     new.connectors = {y: Connector(y, "output", "Real") for y in port.values()}
     for conn in system.connections:
         if conn.start[0] == "road":
             conn.start = ("road", port[conn.start[1]])
+    new.parameters["min_columns"] = columns_read(system, "road")
     return system
 
 

@@ -88,6 +88,13 @@ def table_output(car, column):
     return f"table.y[{list(spec).index(column) + 1}]"
 
 
+def columns_read(system, table="table"):
+    """The highest k of the ``<table>.y[k]`` that ``system``'s connections read: the
+    Table's ``min_columns``, so that a file without one of them is refused."""
+    return max((int(c.start[1][2:-1]) for c in system.connections
+                if c.start[0] == table and c.start[1].startswith("y[")), default=0)
+
+
 def _controller_pair(sys, car, side, fmu_dir, rate):
     """Add controller/actuator of one side, fed from the table and the reservoir."""
     sfx = "" if side is None else f"_{side}"
@@ -131,9 +138,7 @@ def build_system(car, fmu_dir=None, rate=1):
         "Paper's pressure experiment: recorded force demand and deflection replayed "
         "into pressure controller, pneumatic actuator and reservoir"))
     sys.step, sys.stop_time = 1e-3, 2.0
-    # min_columns: the Table refuses a file without every column the system reads
-    spec = QC_REPLAY if car == "quarter" else HC_REPLAY
-    sys.add_component("table", f"{fmu_dir}/Table.fmu", parameters={"min_columns": len(spec)})
+    table = sys.add_component("table", f"{fmu_dir}/Table.fmu")
     sides = (None,) if car == "quarter" else ("r", "l")
     # One chamber leaves the reservoir's second inlet unconnected: say it is zero.
     sys.add_component("reservoir", f"{fmu_dir}/Reservoir.fmu",
@@ -141,6 +146,7 @@ def build_system(car, fmu_dir=None, rate=1):
     for i, side in enumerate(sides, start=1):
         act = _controller_pair(sys, car, side, fmu_dir, rate)
         sys.connect(f"{act}.m_dot", f"reservoir.m_dot_{i}")
+    table.parameters["min_columns"] = columns_read(sys)   # a short file is refused
     return sys
 
 
