@@ -25,8 +25,7 @@ import numpy as np
 
 from . import __version__
 from .algorithm import FixedStepAlgorithm
-from .errors import (CosimError, SystemDescriptionError, UsageError, check_writable,
-                     output_error)
+from .errors import CosimError, SystemDescriptionError, UsageError
 from .execution import Execution
 from .observers import CsvRecorder, MemoryRecorder, ProgressBar
 from .system import System, split_name
@@ -117,14 +116,9 @@ def simulate(system_or_path, stop=None, step=None, params=None, record=None,
     params = _param_dict(params)
     if isinstance(record, str):
         record = [record]
-    if out is not None:
-        try:
-            check_writable(out)  # before the run, not after it
-        except OSError as exc:
-            error = output_error(exc, [out])
-            if error is None:
-                raise
-            raise error from None
+    csv = None if out is None else CsvRecorder(out)
+    if csv is not None:
+        csv.check()  # the CSV and its sidecar: before the run, not after it
     identity = _identity(system_or_path, system)  # as given, before overrides and units
     system = copy.deepcopy(system)  # overrides must not leak into the caller's system
     inspect.resolve(system, algorithm).raise_if_errors()  # missing FMUs etc. first
@@ -143,21 +137,15 @@ def simulate(system_or_path, stop=None, step=None, params=None, record=None,
     meta = _provenance(system, identity, models, start, stop, step, algorithm, parameters,
                        overrides)
     memory = MemoryRecorder()
-    extra = [CsvRecorder(out)] if out is not None else []
+    extra = [csv] if csv is not None else []
     if progress:
         extra.append(ProgressBar(stop, start))
-    try:
-        with _Slaves(system, models) as slaves:
-            alg = FixedStepAlgorithm(slaves, models, report.connections, step,
-                                     rates={n: c.rate for n, c in system.components.items()},
-                                     algorithm=algorithm, record=recorded,
-                                     rtol=rtol, atol=atol, max_iter=max_iter)
-            Execution(alg, [memory, *extra, *observers], meta).run(start, stop, parameters)
-    except OSError as exc:  # the CSV (out=) could not be written; any other: a bug
-        error = output_error(exc, [out])
-        if error is None:
-            raise
-        raise error from None
+    with _Slaves(system, models) as slaves:
+        alg = FixedStepAlgorithm(slaves, models, report.connections, step,
+                                 rates={n: c.rate for n, c in system.components.items()},
+                                 algorithm=algorithm, record=recorded,
+                                 rtol=rtol, atol=atol, max_iter=max_iter)
+        Execution(alg, [memory, *extra, *observers], meta).run(start, stop, parameters)
     return Results(memory.data, {"time": "s", **memory.units}, meta)
 
 

@@ -13,7 +13,7 @@ import sys
 import warnings
 from pathlib import Path
 
-from .errors import CosimError, SystemDescriptionError, check_writable, output_error
+from .errors import CosimError, SystemDescriptionError, check_writable, filling, writing
 
 
 class _Parser(argparse.ArgumentParser):
@@ -72,30 +72,20 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
-#: the output paths of each command: (option attribute, is a directory to fill)
-_OUTPUTS = {"run": (("out", False), ("plot", False)), "export": (("out", False),),
-            "build": (("out", True),), "paper": (("out", True),)}
-
-
 def main(argv=None) -> int:
     """Entry point of the ``cosim`` console script; returns the exit status.
 
-    An OSError about one of the command's output paths (``--out``, ``--plot``, a parent
-    directory of one, or a file inside an output directory) is the user's error: one
-    line naming the path and the operating system's reason. Those certain to fail are
-    found before the command runs (:func:`~cosim.errors.check_writable`), the others
-    when the write fails; any other OSError is a bug and keeps its traceback.
+    An output path that cannot be written (``--out``, ``--plot``) is the user's error,
+    an :class:`~cosim.errors.OutputError` raised by its writer: one line naming the
+    path and the operating system's reason. Each command checks its outputs before it
+    starts (:func:`~cosim.errors.check_writable`). Any other OSError is a bug and
+    keeps its traceback.
     """
     args = _parser().parse_args(argv)
-    outputs = [(getattr(args, attr), directory)
-               for attr, directory in _OUTPUTS.get(args.command, ())
-               if getattr(args, attr, None) is not None]
     with warnings.catch_warnings():
         warnings.simplefilter("always")
         warnings.showwarning = _show_warning
         try:
-            for path, directory in outputs:
-                check_writable(path, directory)
             return _COMMANDS[args.command](args)
         except CosimError as exc:
             return _fail(str(exc).splitlines()[0] if str(exc) else exc.__class__.__name__)
@@ -106,11 +96,6 @@ def main(argv=None) -> int:
             # stdout at /dev/null so the interpreter's final flush does not complain
             os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
             return 0
-        except OSError as exc:
-            error = output_error(exc, [path for path, _ in outputs])
-            if error is None:
-                raise
-            return _fail(str(error))
 
 
 def _show_warning(message, category, filename, lineno, file=None, line=None):
@@ -120,6 +105,9 @@ def _show_warning(message, category, filename, lineno, file=None, line=None):
 def _run(args) -> int:
     from .api import simulate
 
+    for path in (args.out, args.plot):  # before the run (simulate checks the sidecar)
+        if path is not None:
+            check_writable(path)
     if args.out is not None and not args.out.lower().endswith(".csv"):
         raise SystemDescriptionError(f"--out {args.out}: expected a .csv file")
     if args.plot is not None and not args.plot.lower().endswith(".png"):
@@ -160,9 +148,12 @@ def _plot(res, path, chosen) -> None:
         ax.grid(True, alpha=0.3)
     axes[-1, 0].set_xlabel("time [s]")
     fig.tight_layout()
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    try:
+        with writing(path):
+            Path(path).parent.mkdir(parents=True, exist_ok=True)
+            fig.savefig(path, dpi=110)
+    finally:
+        plt.close(fig)
 
 
 def _info(args) -> int:
@@ -187,6 +178,7 @@ def _check(args) -> int:
 def _export(args) -> int:
     from .inspect import export_ssp
 
+    check_writable(args.out)  # before reading the system
     if not args.out.lower().endswith(".ssp"):
         raise SystemDescriptionError(f"--out {args.out}: expected a .ssp file")
     print(f"written {export_ssp(args.system, args.out)}")
@@ -196,7 +188,10 @@ def _export(args) -> int:
 def _build(args) -> int:
     from fmus.build import build_all  # the top floor may call the FMU build
 
-    for path in build_all(Path(args.out)):
+    check_writable(args.out, directory=True)
+    with filling(args.out):  # the build's own writes do not name their files
+        paths = build_all(Path(args.out))
+    for path in paths:
         print(path)
     return 0
 
@@ -204,7 +199,9 @@ def _build(args) -> int:
 def _paper(args) -> int:
     from examples.paper import main as paper_main
 
-    paper_main(Path(args.out))
+    check_writable(args.out, directory=True)
+    with filling(args.out):  # the pipeline's own writes do not name their files
+        paper_main(Path(args.out))
     return 0
 
 

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import errno
 import os
+from contextlib import contextmanager
 from pathlib import Path
 
 
@@ -28,7 +29,33 @@ class SimulationError(CosimError):
 
 class OutputError(CosimError):
     """An output file or directory (``--out``, ``--plot``, ``out=``, ``save``) that
-    cannot be written: the message names the path and the operating system's reason."""
+    cannot be written: ``cannot write PATH: REASON``, the path as the user gave it and
+    the operating system's reason (after the part of the path it is about, if that is
+    a parent directory: ``cannot write README.md/x.csv: README.md: Not a directory``).
+
+    Raised by the writers themselves, which know which file they write; an OSError
+    anywhere else is not the user's output path and keeps its traceback.
+    """
+
+    def __init__(self, path, reason: str):
+        super().__init__(path, reason)  # both in args: the error pickles (worker processes)
+        self.path, self.reason = path, reason
+
+    def __str__(self) -> str:
+        return f"cannot write {self.path}: {self.reason}"
+
+    @classmethod
+    def of(cls, path, exc: OSError) -> "OutputError":
+        """The error for ``exc``, met while writing ``path``: its reason, after the
+        file it names if that is a parent directory of ``path`` (a temporary file
+        next to ``path`` is not named: the user never gave it)."""
+        reason = exc.strerror or str(exc)
+        name = exc.filename
+        if name is not None and _is_parent(os.fsdecode(name), path):
+            if isinstance(exc, FileExistsError):  # mkdir where a file is
+                reason = os.strerror(errno.ENOTDIR)
+            reason = f"{os.fsdecode(name)}: {reason}"
+        return cls(path, reason)
 
 
 class UsageError(CosimError, TypeError):
@@ -37,71 +64,68 @@ class UsageError(CosimError, TypeError):
 
 # -- output paths -------------------------------------------------------------------
 
-def _within(name, path: Path) -> bool:
-    """Whether ``name`` (an OSError's filename) is ``path``, one of its parents or
-    something inside it."""
-    if name is None:
+def _is_parent(name, path) -> bool:
+    """Whether ``name`` is a directory above ``path`` (both as absolute paths)."""
+    if not isinstance(name, (str, bytes, os.PathLike)):
         return False
+    name = Path(os.path.abspath(os.fsdecode(name)))
+    return name in Path(os.path.abspath(path)).parents
+
+
+@contextmanager
+def writing(path):
+    """Write ``path`` in the block: an OSError there is :class:`OutputError` naming it.
+
+    Wrap only the writes of ``path`` (mkdir, open, write, replace), not the reading of
+    inputs, which would then be taken for the output."""
     try:
-        name = Path(os.path.abspath(os.fsdecode(name)))
-    except (TypeError, ValueError):
-        return False
-    return name == path or name in path.parents or path in name.parents
+        yield
+    except OSError as exc:
+        raise OutputError.of(path, exc) from None
 
 
-def output_error(exc: OSError, paths) -> OutputError | None:
-    """The :class:`OutputError` for ``exc`` if it is about one of the output ``paths``
-    (the path, a parent directory of it or a file inside it), else None: an OSError
-    elsewhere is not the user's output path and must not be disguised as one.
-
-    ``cannot write README.md/x.csv: README.md: Not a directory``
-    """
-    for given in paths:
-        if given is None:
-            continue
-        path = Path(os.path.abspath(given))
-        culprit = next((n for n in (exc.filename, exc.filename2) if _within(n, path)), None)
-        if culprit is None:
-            continue
-        culprit = _as_given(os.fsdecode(culprit), given)
-        reason = exc.strerror or str(exc)
-        if isinstance(exc, FileExistsError) and not Path(culprit).is_dir():
-            reason = os.strerror(errno.ENOTDIR)  # mkdir of a directory that is a file
-        same = Path(os.path.abspath(culprit)) == path
-        return OutputError(f"cannot write {given}: {reason}" if same else
-                           f"cannot write {given}: {culprit}: {reason}")
-    return None
-
-
-def _as_given(name: str, given) -> str:
-    """``name`` relative to the working directory when the user gave a relative path."""
-    if Path(given).is_absolute():
-        return name
+@contextmanager
+def filling(directory):
+    """For writers of an output ``directory`` that do not raise :class:`OutputError`
+    themselves (the FMU build, the paper pipeline): an OSError about ``directory``, a
+    parent of it or a file inside it becomes one, naming the file as under the
+    directory given; any other OSError keeps its traceback."""
     try:
-        return str(Path(os.path.abspath(name)).relative_to(Path.cwd()))
-    except ValueError:
-        return name
+        yield
+    except OSError as exc:
+        top = Path(os.path.abspath(directory))
+        for name in (exc.filename, exc.filename2):
+            if not isinstance(name, (str, bytes, os.PathLike)):
+                continue
+            name = Path(os.path.abspath(os.fsdecode(name)))
+            if name == top or name in top.parents:
+                raise OutputError.of(directory, exc) from None
+            if top in name.parents:
+                inside = Path(directory) / name.relative_to(top)
+                raise OutputError(directory, f"{inside}: {exc.strerror or exc}") from None
+        raise
 
 
 def check_writable(path, directory: bool = False) -> None:
-    """Raise the OSError that writing ``path`` (a file, or a ``directory`` to fill) is
-    certain to meet, before any work is done: an existing parent that is not a
-    directory, a file where the directory is to be, a directory where the file is to
-    be, or a nearest existing directory that cannot be written. Creates nothing; the
-    write itself may still fail (a read-only or virtual file system), which
-    :func:`output_error` then words the same way."""
-    path = Path(path)
+    """Raise the :class:`OutputError` that writing ``path`` (a file, or a ``directory``
+    to fill) is certain to meet, before any work is done: an existing parent that is
+    not a directory, a file where the directory is to be, a directory where the file
+    is to be, or a nearest existing directory that cannot be written. Creates nothing;
+    the write itself may still fail (a read-only or virtual file system, a full disk),
+    which the writer reports the same way (:func:`writing`)."""
+    given, path = path, Path(path)
     if path.exists():
         if directory and not path.is_dir():
-            raise NotADirectoryError(errno.ENOTDIR, os.strerror(errno.ENOTDIR), str(path))
+            raise OutputError(given, os.strerror(errno.ENOTDIR))
         if not directory and path.is_dir():
-            raise IsADirectoryError(errno.EISDIR, os.strerror(errno.EISDIR), str(path))
+            raise OutputError(given, os.strerror(errno.EISDIR))
         target = path if directory else path.parent
     else:
         target = path.parent
         while not target.exists():
             target = target.parent
+    where = "" if target == path else f"{target}: "
     if not target.is_dir():
-        raise NotADirectoryError(errno.ENOTDIR, os.strerror(errno.ENOTDIR), str(target))
+        raise OutputError(given, where + os.strerror(errno.ENOTDIR))
     if not os.access(target, os.W_OK | os.X_OK):
-        raise PermissionError(errno.EACCES, os.strerror(errno.EACCES), str(target))
+        raise OutputError(given, where + os.strerror(errno.EACCES))

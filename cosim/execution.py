@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .errors import SimulationError
+from .errors import OutputError, SimulationError
 
 
 class Execution:
@@ -66,4 +66,6 @@ class Execution:
             except Exception as exc:
                 problems.append(exc)
         if problems and error is None:
+            if isinstance(problems[0], OutputError):  # the last rows or the sidecar
+                raise problems[0]
             raise SimulationError(f"while closing the run: {problems[0]}")

@@ -14,6 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .errors import OutputError, check_writable, writing
+
 
 class Observer:
     """Base observer: does nothing."""
@@ -35,44 +37,74 @@ class CsvRecorder(Observer):
     end, also when the run fails, so a failed run keeps what it computed. The sidecar
     ``<file>.json`` holds each column's unit and the run's provenance (``meta``); after
     the run it also says whether the run completed and, if not, why.
+
+    A file that cannot be written (either of the two, or a parent directory; a full
+    disk) raises :class:`~cosim.errors.OutputError` naming it.
     """
 
     def __init__(self, path: str | Path, flush_interval: float = 0.5):
         self.path = Path(path)
-        self.sidecar = self.path.with_suffix(".json")
+        self.sidecar = sidecar_of(self.path)
+        if self.sidecar == self.path:
+            raise OutputError(path, "the CSV file would be its own JSON sidecar; "
+                                    "give it another suffix (.csv)")
         self.flush_interval = flush_interval
         self._file = None
 
+    def check(self) -> None:
+        """Raise the :class:`~cosim.errors.OutputError` that writing the CSV or its
+        sidecar is certain to meet (:func:`~cosim.errors.check_writable`), before a run."""
+        check_writable(self.path)
+        check_writable(self.sidecar)
+
     def start(self, columns, units, meta):
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._file = open(self.path, "w", encoding="utf-8", newline="")
-        self._file.write(",".join(["time", *columns]) + "\n")
-        self._file.flush()
+        with writing(self.path):
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self._file = open(self.path, "w", encoding="utf-8", newline="")
+            self._file.write(",".join(["time", *columns]) + "\n")
+            self._file.flush()
         self._last_flush = _time.monotonic()
         self._meta = {"columns": {"time": "s", **{c: units.get(c, "") for c in columns}},
                       **meta}
-        self._write_sidecar(status="running")
+        try:
+            self._write_sidecar(status="running")
+        except BaseException:
+            self._close()
+            raise
 
     def observe(self, t, values):
-        self._file.write(repr(float(t)) + "," + ",".join(map(repr, values.tolist())) + "\n")
-        now = _time.monotonic()
-        if now - self._last_flush > self.flush_interval:
-            self._file.flush()
-            self._last_flush = now
+        try:
+            self._file.write(repr(float(t)) + "," + ",".join(map(repr, values.tolist())) + "\n")
+            now = _time.monotonic()
+            if now - self._last_flush > self.flush_interval:
+                self._file.flush()
+                self._last_flush = now
+        except OSError as exc:  # a full disk, say
+            raise OutputError.of(self.path, exc) from None
 
     def finish(self, error):
         if self._file is None:
             return
-        self._file.close()
-        self._file = None
+        self._close()
         if error is None:
             self._write_sidecar(status="completed")
         else:
             self._write_sidecar(status="failed", error=str(error))
 
+    def _close(self):
+        file, self._file = self._file, None
+        with writing(self.path):
+            file.close()  # closed also when its last flush fails
+
     def _write_sidecar(self, **extra):
-        self.sidecar.write_text(json.dumps({**self._meta, **extra}, indent=2, default=str) + "\n",
-                                encoding="utf-8")
+        text = json.dumps({**self._meta, **extra}, indent=2, default=str) + "\n"
+        with writing(self.sidecar):
+            self.sidecar.write_text(text, encoding="utf-8")
+
+
+def sidecar_of(csv: str | Path) -> Path:
+    """The JSON sidecar of the CSV file ``csv``: ``run.csv`` -> ``run.json``."""
+    return Path(csv).with_suffix(".json")
 
 
 class MemoryRecorder(Observer):

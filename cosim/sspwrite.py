@@ -9,6 +9,7 @@ libcosim runs the same multi-rate schedule. An .ssp holds the FMUs as
 """
 from __future__ import annotations
 
+import io
 import os
 import tempfile
 import zipfile
@@ -17,7 +18,7 @@ from pathlib import Path
 
 from lxml import etree
 
-from .errors import SystemDescriptionError, output_error
+from .errors import SystemDescriptionError, check_writable, writing
 from .ssp import NS, OSP_NS, OSP_TYPE, PC_NS, PC_TYPE, SSD_IN_SSP, validate
 from .system import Component, Connector, System
 
@@ -31,39 +32,30 @@ def write(system: System, path: str | Path) -> Path:
     it replaces an older one. A path that cannot be written raises
     :class:`~cosim.errors.OutputError` naming it and the operating system's reason.
     """
-    path = Path(path)
+    given, path = path, Path(path)
     suffix = path.suffix.lower()
     if suffix not in (".ssd", ".ssp"):
         raise SystemDescriptionError(f"{path}: write a .ssd or a .ssp file")
-    try:
-        return _write(system, path, suffix)
-    except OSError as exc:
-        error = output_error(exc, [path])
-        if error is None:
-            raise
-        raise error from None
-
-
-def _write(system: System, path: Path, suffix: str) -> Path:
-    path.parent.mkdir(parents=True, exist_ok=True)
+    check_writable(given)  # before reading and packing the FMUs
     if suffix == ".ssd":
         sources = {c.name: _relative(c, path.parent) for c in system.components.values()}
-        _atomic_write(path, to_bytes(system, sources))
-        return path
-    resources = _resources(system)
-    sources = {name: arc for name, (arc, _) in resources.items()}
-    ssd = to_bytes(system, sources)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
-    try:
-        with os.fdopen(fd, "wb") as f, zipfile.ZipFile(f, "w", zipfile.ZIP_DEFLATED) as zf:
-            zf.writestr(SSD_IN_SSP, ssd)
-            for arc, fmu in {arc: fmu for arc, fmu in resources.values()}.items():
-                zf.write(fmu, arc)
-        _replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+        data = to_bytes(system, sources)
+    else:
+        data = _archive(system)
+    _atomic_write(given, data)
     return path
+
+
+def _archive(system: System) -> bytes:
+    """The .ssp archive of ``system``: the SSD and one copy of each FMU file."""
+    resources = _resources(system)
+    ssd = to_bytes(system, {name: arc for name, (arc, _) in resources.items()})
+    buffer = io.BytesIO()
+    with zipfile.ZipFile(buffer, "w", zipfile.ZIP_DEFLATED) as zf:
+        zf.writestr(SSD_IN_SSP, ssd)
+        for arc, fmu in {arc: fmu for arc, fmu in resources.values()}.items():
+            zf.write(fmu, arc)
+    return buffer.getvalue()
 
 
 def to_bytes(system: System, sources: dict[str, str]) -> bytes:
@@ -97,15 +89,22 @@ def _resources(system: System) -> dict[str, tuple[str, Path]]:
     return result
 
 
-def _atomic_write(path: Path, data: bytes) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-        _replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+def _atomic_write(path, data: bytes) -> None:
+    """Write ``data`` to a temporary file next to ``path``, then move it there: no
+    half-written file, also when the run is interrupted. The one place where the
+    output is written: an OSError is :class:`~cosim.errors.OutputError` naming ``path``
+    as given."""
+    target = Path(path)
+    with writing(path):
+        target.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.")
+        try:
+            with os.fdopen(fd, "wb") as f:
+                f.write(data)
+            _replace(tmp, target)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
 
 
 def _replace(tmp: str, path: Path) -> None:

@@ -115,3 +115,19 @@ def test_fmu_error_names_component_and_time_and_keeps_the_csv_so_far(fmu, tmp_pa
     assert sidecar["system"]["file"] is None and sidecar["system"]["sha256_of"] == "ssd"
     assert len(sidecar["system"]["sha256"]) == 64
     assert sidecar["parameters"]["integ"] == {"fail_at": 0.0055} and sidecar["overrides"] == {}
+
+
+def test_a_csv_that_cannot_be_written_during_the_run_is_an_output_error(tmp_path):
+    from cosim.errors import OutputError
+    from cosim.observers import CsvRecorder
+
+    rec = CsvRecorder(tmp_path / "r.csv", flush_interval=0.0)
+    rec.start(["a"], {"a": "m"}, {})
+    rec._file.close()
+    rec._file = open("/dev/full", "w")  # a full disk: ENOSPC, and no file name
+    with pytest.raises(OutputError) as info:
+        rec.observe(0.0, np.zeros(1))
+    assert str(info.value) == f"cannot write {tmp_path / 'r.csv'}: No space left on device"
+    with pytest.raises(OutputError):  # the last flush on closing meets it too
+        rec.finish(info.value)
+    assert rec._file is None

@@ -466,3 +466,18 @@ def test_misspelt_override_or_record_gets_the_closest_names(fmus, no_instantiati
         cosim.simulate(system(fmus, ("s.y_mm", "d.u_m")), stop=0.01, step=0.001, **kw)
     for fragment in fragments:
         assert fragment in str(exc.value)
+
+
+def test_api_sidecar_that_cannot_be_written_fails_before_the_run(fmus, no_instantiation,
+                                                                  tmp_path):
+    from cosim.errors import OutputError
+
+    (tmp_path / "x.json").mkdir()
+    with pytest.raises(OutputError) as info:
+        cosim.simulate(system(fmus, ("s.y_mm", "d.u_m")), stop=0.01, step=0.001,
+                       out=tmp_path / "x.csv")
+    assert str(info.value) == f"cannot write {tmp_path / 'x.json'}: Is a directory"
+    with pytest.raises(OutputError) as info:  # the CSV would be its own sidecar
+        cosim.simulate(system(fmus, ("s.y_mm", "d.u_m")), stop=0.01, step=0.001,
+                       out=tmp_path / "y.json")
+    assert str(info.value).startswith(f"cannot write {tmp_path / 'y.json'}: the CSV file")

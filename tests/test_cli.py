@@ -210,21 +210,62 @@ def test_output_the_os_refuses_at_write_time_is_one_line(systems):
     assert_user_error(proc, "cannot write /proc/x.csv: ")
 
 
-def test_an_oserror_elsewhere_is_not_taken_for_an_output_error(monkeypatch, tmp_path):
+@pytest.mark.skipif(not Path("/proc/self").is_dir(), reason="needs Linux /proc")
+def test_export_the_os_refuses_at_write_time_is_one_line(systems):
+    # the archive's temporary file next to the target is where the write fails
+    proc = cosim("export", systems["chain"], "--out", "/proc/x.ssp")
+    assert_user_error(proc, "cannot write /proc/x.ssp: ")
+    assert "/proc/." not in proc.stderr
+
+
+def test_a_sidecar_that_cannot_be_written_is_one_line_before_the_run(systems, tmp_path):
+    (tmp_path / "s.json").mkdir()
+    proc = cosim("run", systems["chain"], "--stop", "0.002", "--out", "s.csv", cwd=tmp_path)
+    assert_user_error(proc, "cannot write s.json: Is a directory")
+    assert not (tmp_path / "s.csv").exists()
+
+
+@pytest.mark.skipif(not Path("/dev/full").exists(), reason="needs /dev/full")
+def test_a_full_disk_is_one_line_naming_the_file(systems, tmp_path):
+    (tmp_path / "s.csv").symlink_to("/dev/full")  # every write: ENOSPC, no file name
+    proc = cosim("run", systems["chain"], "--stop", "0.002", "--out", "s.csv", cwd=tmp_path)
+    assert_user_error(proc, "cannot write s.csv: No space left on device")
+
+
+def test_an_oserror_elsewhere_is_not_taken_for_an_output_error(monkeypatch, tmp_path, capsys):
+    from fmus import build as fmu_build
+
     from cosim import cli
-    from cosim.errors import output_error
 
-    out = tmp_path / "out" / "x.csv"
+    out = tmp_path / "out"
     elsewhere = FileNotFoundError(2, "No such file or directory", str(tmp_path / "model.fmu"))
-    assert output_error(elsewhere, [out]) is None
-    inside = PermissionError(13, "Permission denied", str(tmp_path / "out"))
-    assert str(output_error(inside, [out])) == f"cannot write {out}: {tmp_path / 'out'}: Permission denied"
 
-    def buggy(args):
-        raise elsewhere
-    monkeypatch.setitem(cli._COMMANDS, "export", buggy)
+    def raising(exc):
+        def command(*args, **kwargs):
+            raise exc
+        return command
+    monkeypatch.setitem(cli._COMMANDS, "export", raising(elsewhere))
     with pytest.raises(FileNotFoundError):  # a bug keeps its traceback
         cli.main(["export", "x.ssd", "--out", str(tmp_path / "x.ssp")])
+    # the FMU build does not name its files: an OSError in its directory is the user's
+    monkeypatch.setattr(fmu_build, "build_all", raising(elsewhere))
+    with pytest.raises(FileNotFoundError):
+        cli.main(["build", "--out", str(out)])
+    inside = PermissionError(13, "Permission denied", str(out.resolve() / "Road.fmu"))
+    monkeypatch.setattr(fmu_build, "build_all", raising(inside))
+    assert cli.main(["build", "--out", str(out)]) == 2
+    assert capsys.readouterr().err == \
+        f"cosim: error: cannot write {out}: {out / 'Road.fmu'}: Permission denied\n"
+
+
+def test_output_error_pickles_for_worker_processes():
+    import pickle
+
+    from cosim.errors import OutputError
+
+    back = pickle.loads(pickle.dumps(OutputError("x.csv", "No space left on device")))
+    assert str(back) == "cannot write x.csv: No space left on device"
+    assert (back.path, back.reason) == ("x.csv", "No space left on device")
 
 
 needs_fmus = pytest.mark.skipif(not (ROOT / "build" / "fmus" / "QuarterCar.fmu").exists(),

@@ -235,6 +235,19 @@ def test_system_built_in_code_is_identified_by_the_sha256_of_its_canonical_ssd(t
                          "sha256": hashlib.sha256(path.read_bytes()).hexdigest()}
 
 
+def test_save_to_a_path_the_os_refuses_at_write_time_is_one_line(tmp_path):
+    import cosim
+    from cosim.errors import OutputError
+
+    if not Path("/proc/self").is_dir():
+        pytest.skip("needs Linux /proc")
+    for name in ("x.ssd", "x.ssp"):  # /proc looks writable to root: only mkstemp fails
+        with pytest.raises(OutputError) as info:
+            cosim.save(sample(tmp_path), f"/proc/{name}")
+        assert str(info.value).startswith(f"cannot write /proc/{name}: ")
+        assert "/proc/." not in str(info.value)  # not the temporary file next to it
+
+
 def test_save_takes_the_path_of_a_system_and_refuses_other_things(tmp_path):
     import cosim
 
