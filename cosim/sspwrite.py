@@ -31,6 +31,8 @@ def write(system: System, path: str | Path) -> Path:
     The file gets the mode of any newly created file (0666 less the umask), also when
     it replaces an older one. A path that cannot be written raises
     :class:`~cosim.errors.OutputError` naming it and the operating system's reason.
+    A system read from an .ssp can be written as .ssp only: as .ssd, its sources
+    would point into the temporary cache the archive was extracted to.
     """
     given, path = path, Path(path)
     suffix = path.suffix.lower()
@@ -38,12 +40,26 @@ def write(system: System, path: str | Path) -> Path:
         raise SystemDescriptionError(f"{path}: write a .ssd or a .ssp file")
     check_writable(given)  # before reading and packing the FMUs
     if suffix == ".ssd":
+        _refuse_extracted(system, path)
         sources = {c.name: _relative(c, path.parent) for c in system.components.values()}
         data = to_bytes(system, sources)
     else:
         data = _archive(system)
     _atomic_write(given, data)
     return path
+
+
+def _refuse_extracted(system: System, path: Path) -> None:
+    """An .ssd must not point into the cache an .ssp was extracted to."""
+    if system.archive is None or system.source_file is None:
+        return
+    cache = system.source_file.parent.resolve()
+    for comp in system.components.values():
+        if comp.path is not None and cache in comp.path.resolve().parents:
+            raise SystemDescriptionError(
+                f"{path}: component {comp.name!r} is {comp.source} inside the archive "
+                f"{system.archive}; an .ssd would point into the temporary cache it is "
+                f"extracted to: save the system as .ssp")
 
 
 def _archive(system: System) -> bytes:

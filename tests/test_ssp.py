@@ -248,6 +248,24 @@ def test_save_to_a_path_the_os_refuses_at_write_time_is_one_line(tmp_path):
         assert "/proc/." not in str(info.value)  # not the temporary file next to it
 
 
+def test_a_system_read_from_an_ssp_is_saved_as_ssp_not_as_ssd(tmp_path):
+    import cosim
+
+    archive = cosim.save(sample(tmp_path), tmp_path / "q.ssp")
+    with pytest.raises(SystemDescriptionError) as info:
+        cosim.save(archive, tmp_path / "q2.ssd")
+    assert str(info.value) == (
+        f"{tmp_path / 'q2.ssd'}: component 'a' is resources/A.fmu inside the archive "
+        f"{archive.resolve()}; an .ssd would point into the temporary cache it is extracted "
+        "to: save the system as .ssp")
+    assert not (tmp_path / "q2.ssd").exists()
+    same(ssp.read(archive), cosim.load(cosim.save(archive, tmp_path / "q3.ssp")))
+    edited = cosim.load(archive)  # FMUs outside the archive: an .ssd is fine
+    for comp in edited.components.values():
+        comp.path = tmp_path / comp.path.name
+    assert cosim.load(cosim.save(edited, tmp_path / "q4.ssd")).components["a"].source == "A.fmu"
+
+
 def test_save_takes_the_path_of_a_system_and_refuses_other_things(tmp_path):
     import cosim
 
