@@ -263,25 +263,26 @@ def _record_list(record, models):
 
 
 def _identity(given, system: System) -> dict:
-    """Which system ran: its file and the file's sha256, or for a system built in code
-    (no file) the sha256 of its canonical SSD (:func:`cosim.sspwrite.to_bytes`, with the
-    component sources as given), or None and why."""
+    """Which system ran. Given a path: the file and the sha256 of its bytes (an .ssp:
+    the archive). Given a System: the sha256 of its canonical SSD
+    (:func:`cosim.sspwrite.to_bytes`, with the component sources as given), and the
+    file it was read from as ``loaded_from`` (None if built in code): it may have been
+    edited since, so the file is not what ran. The hash is None, and why, if the
+    system cannot be written as SSD."""
     if not isinstance(given, System):
         path = Path(given).resolve()  # the .ssd, or the .ssp archive itself
         return {"file": str(path), "sha256": hashlib.sha256(path.read_bytes()).hexdigest(),
                 "sha256_of": "file"}
-    src = system.archive or system.source_file  # an .ssp: the archive, not its extraction
-    if src is not None and Path(src).is_file():
-        return {"file": str(src), "sha256": hashlib.sha256(Path(src).read_bytes()).hexdigest(),
-                "sha256_of": "file"}
     from .sspwrite import to_bytes
 
+    src = system.archive or system.source_file  # an .ssp: the archive, not its extraction
+    ident = {"file": None, "loaded_from": None if src is None else str(src)}
     try:
         ssd = to_bytes(system, {c.name: c.source for c in system.components.values()})
     except Exception as exc:  # noqa: BLE001 - an unwritable system still runs
-        return {"file": None, "sha256": None,
+        return {**ident, "sha256": None,
                 "sha256_of": f"none: not writable as SSD ({str(exc).splitlines()[0]})"}
-    return {"file": None, "sha256": hashlib.sha256(ssd).hexdigest(), "sha256_of": "ssd"}
+    return {**ident, "sha256": hashlib.sha256(ssd).hexdigest(), "sha256_of": "ssd"}
 
 
 def _version(dist: str) -> str | None:

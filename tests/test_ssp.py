@@ -220,7 +220,8 @@ def test_system_built_in_code_is_identified_by_the_sha256_of_its_canonical_ssd(t
     s = sample(tmp_path)
     ident = api._identity(s, s)
     ssd = sspwrite.to_bytes(s, {c.name: c.source for c in s.components.values()})
-    assert ident == {"file": None, "sha256": hashlib.sha256(ssd).hexdigest(), "sha256_of": "ssd"}
+    assert ident == {"file": None, "loaded_from": None, "sha256": hashlib.sha256(ssd).hexdigest(),
+                     "sha256_of": "ssd"}
     assert api._identity(sample(tmp_path), sample(tmp_path))["sha256"] == ident["sha256"]
     s.components["a"].parameters["x"] = 0.2
     assert api._identity(s, s)["sha256"] != ident["sha256"]
@@ -233,6 +234,25 @@ def test_system_built_in_code_is_identified_by_the_sha256_of_its_canonical_ssd(t
         ident = api._identity(str(path), ssp.read(path))
         assert ident == {"file": str(path.resolve()), "sha256_of": "file",
                          "sha256": hashlib.sha256(path.read_bytes()).hexdigest()}
+
+
+@pytest.mark.parametrize("name", ["t.ssd", "t.ssp"])
+def test_a_system_loaded_and_edited_in_code_is_identified_by_its_ssd_not_its_file(tmp_path, name):
+    import hashlib
+
+    from cosim import api, sspwrite
+
+    path = ssp.write(sample(tmp_path), tmp_path / name)
+    s = ssp.read(path)
+    del s.components["b"]  # as examples/paper/pipeline.py swaps the road for a Table
+    s.connections.clear()
+    ident = api._identity(s, s)
+    ssd = sspwrite.to_bytes(s, {c.name: c.source for c in s.components.values()})
+    assert ident == {"file": None, "loaded_from": str(path.resolve()),  # an .ssp: the archive
+                     "sha256": hashlib.sha256(ssd).hexdigest(), "sha256_of": "ssd"}
+    assert ident["sha256"] != hashlib.sha256(path.read_bytes()).hexdigest()
+    unedited = ssp.read(path)
+    assert api._identity(unedited, unedited)["sha256_of"] == "ssd"  # a System: never "file"
 
 
 def test_save_to_a_path_the_os_refuses_at_write_time_is_one_line(tmp_path):
