@@ -20,7 +20,7 @@ import zipfile
 from pathlib import Path
 
 from benchmarks.timing import ROOT
-from examples.thirdparty.hosts import ecos_executable
+from examples.thirdparty.hosts import ecos_command
 
 OSP_NS = "http://opensimulationplatform.com/SSP/OSPAnnotations"
 
@@ -78,6 +78,4 @@ def ecos_cmd(ssp: Path, stop: float, step: float, parameter_set: str = "road") -
     line (docs/interop.md): the road's, so it runs the same bump as the other masters.
     The reservoir's set (``m_dot_2 = 0``) is its input's default anyway.
     """
-    return [str(ecos_executable()), "simulate", "--path", str(ssp), "--stepSize", repr(step),
-            "--stopTime", repr(stop), "--noParallel", "--noCsv", "-l", "warn",
-            "--parameterSet", parameter_set]
+    return ecos_command(ssp, step=step, stop=stop, parameter_set=parameter_set, csv=False)

@@ -129,8 +129,7 @@ def simulate(system_or_path, stop=None, step=None, params=None, record=None,
     models = report.models
     for w in report.warnings + inspect.variable_step_needs(system, models, start, stop, step):
         warnings.warn(w, CosimWarning, stacklevel=2)
-    parameters = {name: {k: v for k, v in comp.parameters.items() if k in models[name].variables}
-                  for name, comp in system.components.items()}
+    parameters = {name: dict(comp.parameters) for name, comp in system.components.items()}
     recorded = _record_list(record, models)
     overrides = {name: system.components[c].parameters[v]
                  for name, (c, v) in ((n, split_name(n)) for n in params)}

@@ -14,7 +14,7 @@ from pathlib import Path
 import fmpy
 
 from examples.thirdparty import build as thirdparty
-from examples.thirdparty.hosts import ecos_executable
+from examples.thirdparty.hosts import ecos_command, ecos_executable
 
 NATIVE = Path(__file__).resolve().parent / "native"
 FMI_HEADERS = Path(fmpy.__file__).parent / "c-code"
@@ -233,10 +233,7 @@ def run_ecos(ssp: Path, step: float, stop: float, parameter_set: str | None = No
     ecos applies a component's inline parameter binding only when its ParameterSet is
     named with ``--parameterSet``.
     """
-    cmd = [str(ecos_executable()), "simulate", "--path", str(ssp), "--stepSize", repr(step),
-           "--stopTime", repr(stop), "--noParallel", "-l", "warn"]
-    if parameter_set:
-        cmd += ["--parameterSet", parameter_set]
+    cmd = ecos_command(ssp, step=step, stop=stop, parameter_set=parameter_set)
     proc = subprocess.run(cmd, capture_output=True, text=True, cwd=ssp.parent,
                           env={"PATH": "/usr/bin:/bin"}, timeout=600)
     csv = ssp.with_suffix(".csv")
