@@ -246,18 +246,18 @@ class FixedStepAlgorithm:
         for name, slave in self.slaves.items():
             self._set_parameters(name, slave, (parameters or {}).get(name, {}))
             slave.setup_experiment(self.start, self.stop)
-        for slave in self.slaves.values():
-            slave.enter_initialization_mode()
         try:
+            for slave in self.slaves.values():
+                slave.enter_initialization_mode()
             for op in full:
+                op.run(self.y)
+            for slave in self.slaves.values():
+                slave.exit_initialization_mode()
+            for op in full:  # outputs may be recomputed on leaving initialization
                 op.run(self.y)
         except SimulationError as exc:  # a NaN fed in is the cause to name, if there is one
             self._refuse_non_finite_inputs(f"; then {exc}")
             raise
-        for slave in self.slaves.values():
-            slave.exit_initialization_mode()
-        for op in full:  # outputs may be recomputed on leaving initialization
-            op.run(self.y)
         self._refuse_non_finite_inputs()
         self._full = self._compile(self.schedule, set(self.slaves), self.algorithm == "jacobi")
         self._phases = [self._phase(r) for r in range(self._cycle)]

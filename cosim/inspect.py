@@ -416,16 +416,18 @@ def variable_step_needs(system: System, models: dict, start=None, stop=None, ste
 
     The fixed-step master steps every component at a constant step (its rate times the
     base step) except the last, which is shortened to end exactly at the stop time when
-    the stop time is not a multiple of the component's step: an FMU without
+    the run (stop - start) is not a whole number of the component's steps: an FMU without
     ``canHandleVariableCommunicationStepSize`` would be asked for a variable step there.
     One message per such component, for the run from ``start`` to ``stop`` at ``step``
     (the system's DefaultExperiment where not given).
     """
     short = _shortened(system, start, stop, step)
+    stop = system.stop_time if stop is None else stop
+    step = system.step if step is None else step
     return [f"component {name!r}: FMU {models[name].path.name} does not declare "
             f"canHandleVariableCommunicationStepSize, but its last step, from {last:.9g} s, is "
-            f"shortened to end at the stop time {stop:.9g} s; choose a stop time that is a "
-            f"multiple of its step ({float(system.components[name].rate) * step:.9g} s)"
+            f"shortened to end at the stop time {stop:.9g} s; choose a stop time that is "
+            f"start + a whole number of its steps ({float(system.components[name].rate) * step:.9g} s)"
             for name, last in short.items()
             if name in models and not models[name].can_handle_variable_step]
 

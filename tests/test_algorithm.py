@@ -117,6 +117,42 @@ def test_fmu_error_names_component_and_time_and_keeps_the_csv_so_far(fmu, tmp_pa
     assert sidecar["parameters"]["integ"] == {"fail_at": 0.0055} and sidecar["overrides"] == {}
 
 
+def nan_then_failing_exit(fmu):
+    """(Run in a fresh interpreter.) ``gain.y = nan`` feeds ``integ.u``; leaving
+    initialization then fails in ``integ``, as a unit refusing a NaN input would."""
+    import warnings
+
+    import cosim
+    from cosim import slave
+    from cosim.errors import CosimError, SimulationError
+
+    original = slave.FmpySlave.exit_initialization_mode
+
+    def exit_initialization_mode(self):
+        if self.name == "integ":
+            raise SimulationError("component 'integ': fmi2ExitInitializationMode returned error")
+        original(self)
+    slave.FmpySlave.exit_initialization_mode = exit_initialization_mode
+    s = cosim.System("nan")
+    s.add_component("gain", fmu, parameters={"b": float("nan")})
+    s.add_component("integ", fmu)
+    s.connect("gain.y", "integ.u")
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # gain.u is not connected
+            cosim.simulate(s, stop=0.01, step=H)
+    except CosimError as exc:
+        return type(exc).__name__, str(exc)
+    return None
+
+
+def test_a_nan_fed_in_is_named_also_when_leaving_initialization_fails(fmu):
+    kind, message = run_fresh("tests.test_algorithm:nan_then_failing_exit", fmu)
+    assert kind == "SimulationError"
+    assert message.startswith("in initialization, output gain.y = nan feeds integ.u: ")
+    assert message.endswith("; then component 'integ': fmi2ExitInitializationMode returned error")
+
+
 def test_a_csv_that_cannot_be_written_during_the_run_is_an_output_error(tmp_path):
     from cosim.errors import OutputError
     from cosim.observers import CsvRecorder

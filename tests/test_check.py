@@ -468,6 +468,25 @@ def test_misspelt_override_or_record_gets_the_closest_names(fmus, no_instantiati
         assert fragment in str(exc.value)
 
 
+@pytest.mark.parametrize("stop, short", [(1.0, True), (1.0005, False)])
+def test_a_shortened_last_step_is_counted_from_the_start_time(tmp_path, stop, short,
+                                                              no_instantiation):
+    """Start 0.5 ms, steps of 1 ms: stop 1 s is a multiple of the step but shortens the
+    last one; 1.0005 s is start + 1000 steps and does not."""
+    make_fmu(tmp_path / "F.fmu", "F", [("y", "output", "Real", None, None)], can_vary=False)
+    s = System("v", start_time=0.0005, stop_time=stop, step=1e-3)
+    s.add_component("f", str(tmp_path / "F.fmu"))
+    with warnings.catch_warnings(record=True) as seen:
+        warnings.simplefilter("always")
+        with pytest.raises(AssertionError, match="to be instantiated"):
+            cosim.simulate(s)
+    needs = [str(w.message) for w in seen if "canHandleVariableCommunicationStepSize" in str(w.message)]
+    assert len(needs) == short
+    if short:
+        assert needs[0].endswith("choose a stop time that is start + a whole number of its "
+                                 "steps (0.001 s)")
+
+
 def test_api_sidecar_that_cannot_be_written_fails_before_the_run(fmus, no_instantiation,
                                                                   tmp_path):
     from cosim.errors import OutputError
