@@ -1,6 +1,6 @@
 """Reservoir unit: isothermal supply tank feeding one or two actuators."""
 from models.reservoir import Reservoir as ReservoirModel, ReservoirParams
-from fmus.base import UnitError, UnitSlave, input_, output, parameters_of, params_from
+from fmus.base import UnitSlave, input_, output, parameters_of, params_from
 
 _META = {
     "V": ("m3", "Reservoir volume", {"min": 0.0}),

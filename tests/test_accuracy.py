@@ -7,13 +7,13 @@ python-control's ``lqr`` with the cross term of index (4). Parameters are read f
 FMUs' model descriptions (their start values), so both sides use the same numbers.
 The co-simulation holds the tyre force over each step, a first-order error in ``h``.
 """
-from pathlib import Path
 
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
 from tests.fresh import ROOT, run_fresh
+from tests.reference import quarter_car_lqr_gain
 
 FMUS = ROOT / "build" / "fmus"
 pytestmark = pytest.mark.skipif(not (FMUS / "QuarterCar.fmu").exists(),
@@ -47,28 +47,13 @@ def _road(params):
     return model.zv
 
 
-def _lqr_gain(p, rho):
-    import control
-
-    Ms, Mu, ks, kt, bs = (p[k] for k in ("Ms", "Mu", "ks", "kt", "bs"))
-    # x = [zs - zu, żs, zu - zr, żu], u = Fa (eqs 1-3)
-    A = np.array([[0, 1, 0, -1],
-                  [-ks / Ms, -bs / Ms, 0, bs / Ms],
-                  [0, 0, 0, 1],
-                  [ks / Mu, bs / Mu, -kt / Mu, -bs / Mu]])
-    B = np.array([[0], [1 / Ms], [0], [-1 / Mu]])
-    C1, D1 = A[1:2], B[1:2]  # z̈s = C1 x + D1 Fa
-    Q = C1.T @ C1 + np.diag(rho)
-    K, _, _ = control.lqr(A, B, Q, D1.T @ D1, C1.T @ D1)
-    return np.asarray(K).ravel()
-
-
 def reference(params, stop, lqr=False):
     """Sprung acceleration (m/s²) of the hand-assembled ODE, as a function of time."""
     p = _starts("QuarterCar.fmu", ["Ms", "Mu", "ks", "bs"])
     tyre = _starts("Tyre.fmu", ["kt", "ct", "F_static"])
     p["kt"] = tyre["kt"]
-    K = _lqr_gain(p, [_starts("LqrQuarterCar.fmu", [f"rho{i}"])[f"rho{i}"] for i in range(1, 5)]) \
+    rho = [_starts("LqrQuarterCar.fmu", [f"rho{i}"])[f"rho{i}"] for i in range(1, 5)]
+    K = quarter_car_lqr_gain(rho, **{k: p[k] for k in ("Ms", "Mu", "ks", "kt", "bs")}).ravel() \
         if lqr else None
     road = _road(params)
 

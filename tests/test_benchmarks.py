@@ -8,7 +8,6 @@ the FMI call counts of the timing slaves must match the schedule counted by hand
 """
 from __future__ import annotations
 
-import json
 import sys
 
 import numpy as np

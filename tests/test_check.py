@@ -216,6 +216,17 @@ def test_check_text_lists_conversion_and_capabilities(fmus):
     assert "(needed" not in text        # no stop time: no shortened last step to need it
 
 
+def _variable_step_warnings(system):
+    """The variable-step warnings of ``cosim.simulate(system)``, which stops before any
+    FMU is instantiated (fixture ``no_instantiation``)."""
+    with warnings.catch_warnings(record=True) as seen:
+        warnings.simplefilter("always")
+        with pytest.raises(AssertionError, match="to be instantiated"):
+            cosim.simulate(system)
+    return [str(w.message) for w in seen
+            if "canHandleVariableCommunicationStepSize" in str(w.message)]
+
+
 @pytest.mark.parametrize("stop, rate, short", [(1.0, 1, False), (1.0005, 1, True),
                                                (1.0, 4, False), (1.002, 4, True),
                                                (1.00025, Fraction(1, 4), False),
@@ -228,11 +239,7 @@ def test_a_shortened_last_step_needs_variable_steps(tmp_path, stop, rate, short,
     s.add_component("f", str(tmp_path / "F.fmu"), rate=rate)
     text = inspect.check_text(inspect.resolve(s))
     assert ("(needed: its last step is shortened to the stop time)" in text) == short
-    with warnings.catch_warnings(record=True) as seen:
-        warnings.simplefilter("always")
-        with pytest.raises(AssertionError, match="to be instantiated"):
-            cosim.simulate(s)
-    needs = [str(w.message) for w in seen if "canHandleVariableCommunicationStepSize" in str(w.message)]
+    needs = _variable_step_warnings(s)
     assert len(needs) == short
     if short:
         assert needs[0].startswith("component 'f': FMU F.fmu does not declare")
@@ -476,11 +483,7 @@ def test_a_shortened_last_step_is_counted_from_the_start_time(tmp_path, stop, sh
     make_fmu(tmp_path / "F.fmu", "F", [("y", "output", "Real", None, None)], can_vary=False)
     s = System("v", start_time=0.0005, stop_time=stop, step=1e-3)
     s.add_component("f", str(tmp_path / "F.fmu"))
-    with warnings.catch_warnings(record=True) as seen:
-        warnings.simplefilter("always")
-        with pytest.raises(AssertionError, match="to be instantiated"):
-            cosim.simulate(s)
-    needs = [str(w.message) for w in seen if "canHandleVariableCommunicationStepSize" in str(w.message)]
+    needs = _variable_step_warnings(s)
     assert len(needs) == short
     if short:
         assert needs[0].endswith("choose a stop time that is start + a whole number of its "

@@ -2,7 +2,6 @@
 reproducibility. Nothing here loads an FMU's binary, so it runs in-process."""
 import re
 import zipfile
-from pathlib import Path
 
 import pytest
 from fmpy import read_model_description

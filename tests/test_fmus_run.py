@@ -11,7 +11,7 @@ from fmpy import read_model_description
 from scipy.integrate import solve_ivp
 from scipy.linalg import solve
 
-from tests import fmu_tasks
+from tests import fmu_tasks, reference
 from tests.fresh import run_fresh
 
 UNITS = ["Road", "Manoeuvre", "Table", "Tyre", "QuarterCar", "HalfCarRoll",
@@ -280,39 +280,19 @@ def test_actuator_reference_covers_both_regimes_both_ways():
     assert seen == {(True, True), (True, False), (False, True), (False, False)}
 
 
-def _paper_quarter_car(Ms, Mu, ks, kt, bs):
-    A = np.array([[0, 1, 0, -1], [-ks / Ms, -bs / Ms, 0, bs / Ms], [0, 0, 0, 1],
-                  [ks / Mu, bs / Mu, -kt / Mu, -bs / Mu]])
-    B = np.array([[0], [1 / Ms], [0], [-1 / Mu]])
-    return A, B
-
-
 def test_lqr_gains_match_python_control(fmu_dir):
-    control = pytest.importorskip("control")
-    Ms, Mu, ks, kt = 2305.0, 325.0, 42 * KGF_MM, 112 * KGF_MM
-    bs = 2 * 0.35 * math.sqrt(ks * Ms)
+    import control
+
     calls = [("initial_values", (_fmu(fmu_dir, "LqrQuarterCar"), {"defl": 0.01},
                                  ["K1", "K2", "K3", "K4", "F_des"]), {}),
              ("initial_values", (_fmu(fmu_dir, "LqrHalfCar"), {"alpha_s": 0.01},
                                  [f"K_{s}_{i}" for s in "rl" for i in range(1, 5)]
                                  + ["F_r_des", "F_l_des"]), {})]
     qc, hc = run_fresh("tests.fmu_tasks:batch", calls)
-    A, B = _paper_quarter_car(Ms, Mu, ks, kt, bs)
-    C1, D1 = A[1:2], B[1:2]                       # z̈s = C1 x + D1 Fa, eq (1)
-    Q = C1.T @ C1 + np.diag([1e4, 100, 1.5e5, 100])
-    K, _, _ = control.lqr(A, B, Q, D1.T @ D1, C1.T @ D1)
+    K = reference.quarter_car_lqr_gain()           # eqs (1)-(4), Tables I-II
     assert np.allclose(qc[:4], K[0], rtol=1e-6)
     assert qc[4] == pytest.approx(-K[0, 0] * 0.01, rel=1e-9)
-    # half car, eqs (5)-(6) with Is' = Is + Ms h2², Iu' = Iu + Mu h1²
-    Ms, Mu, Is, Iu, s, t, h1, h2, g = 4610.0, 650.0, 6500.0, 900.0, 0.807, 2.014, .8, 1.6, 9.81
-    k_s, k_t = 2 * 42 * KGF_MM * s**2 / 4, 2 * 112 * KGF_MM * t**2 / 4
-    b_s = 2 * (2 * 0.35 * math.sqrt(42 * KGF_MM * Ms / 2)) * s**2 / 4
-    Isp, Iup = Is + Ms * h2**2, Iu + Mu * h1**2
-    A = np.array([[0, 1, 0, 0],
-                  [(-k_t - k_s + Mu * g * h1) / Iup, -b_s / Iup, k_s / Iup, b_s / Iup],
-                  [0, 0, 0, 1],
-                  [k_s / Isp, b_s / Isp, (-k_s + Ms * g * h2) / Isp, -b_s / Isp]])
-    B = np.array([[0, 0], [-s / 2 / Iup, s / 2 / Iup], [0, 0], [s / 2 / Isp, -s / 2 / Isp]])
+    A, B, _ = reference.half_car()                  # eqs (5)-(6), Table II
     K, _, _ = control.lqr(A, B, np.diag([16, 16, 4e4, 16]), np.diag([1e-9, 1e-9]))
     assert np.allclose(np.reshape(hc[:8], (2, 4)), K, rtol=1e-5)
     assert hc[8:] == pytest.approx(list(-K[:, 2] * 0.01), rel=1e-6)

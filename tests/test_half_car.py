@@ -3,6 +3,7 @@ import numpy as np
 import pytest
 
 from models import half_car as hc
+from tests import reference
 
 
 def _modes(A):
@@ -12,25 +13,9 @@ def _modes(A):
     return np.abs(ev) / (2 * np.pi), -ev.real / np.abs(ev)
 
 
-def _hand_A():
-    """Eqs (5)-(6) for Table II (docs/physics.md §2-3), typed in: α̈1 Iu' = −kt α1 +
-    Mu g h1 α1 + ks (α2 − α1) + bs (α̇2 − α̇1), α̈2 Is' = −ks (α2 − α1) − bs (α̇2 − α̇1) +
-    Ms g h2 α2, with Is' = Is + Ms h2², Iu' = Iu + Mu h1², ks = 2·42 kgf/mm·s²/4,
-    kt = 2·112 kgf/mm·t²/4 and bs = 2·(2·0.35·√(42 kgf/mm·Ms/2))·s²/4."""
-    kgf_mm, g = 9806.65, 9.81
-    Ms, Mu, Is, Iu, s, t, h1, h2 = 4610.0, 650.0, 6500.0, 900.0, 0.807, 2.014, 0.8, 1.6
-    ks, kt = 2 * 42 * kgf_mm * s ** 2 / 4, 2 * 112 * kgf_mm * t ** 2 / 4
-    bs = 2 * (2 * 0.35 * (42 * kgf_mm * Ms / 2) ** 0.5) * s ** 2 / 4
-    Isp, Iup = Is + Ms * h2 ** 2, Iu + Mu * h1 ** 2
-    return np.array([[0, 1, 0, 0],
-                     [(-kt - ks + Mu * g * h1) / Iup, -bs / Iup, ks / Iup, bs / Iup],
-                     [0, 0, 0, 1],
-                     [ks / Isp, bs / Isp, (-ks + Ms * g * h2) / Isp, -bs / Isp]])
-
-
 def test_roll_modes_are_those_of_eqs_5_6_and_match_physics_md():
     A, _, _ = hc.state_space(hc.HalfCarParams())
-    ev, ev_hand = (np.sort_complex(np.linalg.eigvals(M)) for M in (A, _hand_A()))
+    ev, ev_hand = (np.sort_complex(np.linalg.eigvals(M)) for M in (A, reference.half_car()[0]))
     np.testing.assert_allclose(ev, ev_hand, rtol=1e-10)
     fn, zeta = _modes(A)
     assert fn.size == 2

@@ -17,6 +17,7 @@ from scipy.integrate import solve_ivp
 from scipy.linalg import expm
 
 from tests import interop_tasks as tasks
+from tests import reference
 from tests.fresh import run_fresh
 
 libcosimpy = pytest.importorskip(
@@ -97,45 +98,15 @@ def _table(out):
     assert out["y[1]"] == pytest.approx(10.0 * H * N) and out["y[2]"] == pytest.approx(-2.0)
 
 
-def _quarter_car_lqr_gain():
-    """K of the paper's quarter-car LQR (eq 4) from python-control, A typed in."""
-    import control
-
-    Ms, Mu, ks, kt = MS, MU, 42 * KGF_MM, 112 * KGF_MM
-    bs = 2 * 0.35 * math.sqrt(ks * Ms)
-    A = np.array([[0, 1, 0, -1], [-ks / Ms, -bs / Ms, 0, bs / Ms], [0, 0, 0, 1],
-                  [ks / Mu, bs / Mu, -kt / Mu, -bs / Mu]])
-    B = np.array([[0], [1 / Ms], [0], [-1 / Mu]])
-    C1, D1 = A[1:2], B[1:2]                       # z̈s = C1 x + D1 Fa, eq (1)
-    Q = C1.T @ C1 + np.diag([1e4, 100, 1.5e5, 100])
-    K, _, _ = control.lqr(A, B, Q, D1.T @ D1, C1.T @ D1)
-    return K
-
-
-def _half_car_A_B_E():
-    """Eqs (5)-(6) for Table II, typed in (as tests/test_fmus_run.py): x = [α1, α̇1, α2, α̇2]."""
-    Ms, Mu, Is, Iu, s, t, h1, h2, g = 4610.0, 650.0, 6500.0, 900.0, 0.807, 2.014, .8, 1.6, 9.81
-    k_s, k_t = 2 * 42 * KGF_MM * s ** 2 / 4, 2 * 112 * KGF_MM * t ** 2 / 4
-    b_s = 2 * (2 * 0.35 * math.sqrt(42 * KGF_MM * Ms / 2)) * s ** 2 / 4
-    Isp, Iup = Is + Ms * h2 ** 2, Iu + Mu * h1 ** 2
-    A = np.array([[0, 1, 0, 0],
-                  [(-k_t - k_s + Mu * g * h1) / Iup, -b_s / Iup, k_s / Iup, b_s / Iup],
-                  [0, 0, 0, 1],
-                  [k_s / Isp, b_s / Isp, (-k_s + Ms * g * h2) / Isp, -b_s / Isp]])
-    B = np.array([[0, 0], [-s / 2 / Iup, s / 2 / Iup], [0, 0], [s / 2 / Isp, -s / 2 / Isp]])
-    E = np.array([0, Mu * h1 / Iup, 0, Ms * h2 / Isp])
-    return A, B, E, s
-
-
 def _lqr_quarter_car(out):
     # F_des = −K x with x = [defl, v_s, defl_tyre, v_u] = [0.01, 0, 0, 0]
-    assert out["F_des"] == pytest.approx(-_quarter_car_lqr_gain()[0, 0] * 0.01, rel=1e-6)
+    assert out["F_des"] == pytest.approx(-reference.quarter_car_lqr_gain()[0, 0] * 0.01, rel=1e-6)
 
 
 def _lqr_half_car(out):
     import control
 
-    A, B, _, _ = _half_car_A_B_E()
+    A, B, _ = reference.half_car()
     K, _, _ = control.lqr(A, B, np.diag([16, 16, 4e4, 16]), np.diag([1e-9, 1e-9]))
     # [F_r, F_l] = −K x with only α2 = alpha_s = 0.01 rad
     assert [out["F_r_des"], out["F_l_des"]] == pytest.approx(list(-K[:, 2] * 0.01), rel=1e-5)
@@ -144,7 +115,7 @@ def _lqr_half_car(out):
 def _half_car_roll(out):
     # from rest under a held ay = 0.5 m/s²: x(T) = ∫0^T e^(A s) ds E ay, the upper
     # right block of expm([[A, E ay], [0, 0]] T)
-    A, _, E, s = _half_car_A_B_E()
+    (A, _, E), s = reference.half_car(), 0.807
     M = np.zeros((5, 5))
     M[:4, :4], M[:4, 4] = A, E * 0.5
     a1, w1, a2, w2 = expm(M * T_END)[:4, 4]

@@ -8,7 +8,6 @@ from __future__ import annotations
 import os
 import shutil
 import zipfile
-from pathlib import Path
 
 import pytest
 from fmpy import read_model_description

@@ -6,7 +6,6 @@ the replay CSV, the pressure law's closed form Pbdes = Patm + Pbias + Fdes/Ab fo
 replayed demand, and the state-space model for the co-simulated frequency response.
 """
 import csv
-from pathlib import Path
 
 import control
 import numpy as np
@@ -16,7 +15,6 @@ from scipy import signal
 from examples.paper import analysis, freqresp, pipeline, replay, scenarios
 from examples.paper.runner import Run, run_all
 from models import quarter_car as qc
-from models.lqr import lqr
 from models.pneumatic import PneumaticParams
 from models.table import Table
 
