@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import copy
 import hashlib
-import importlib.metadata
 import platform
 import sys
 import tempfile
@@ -289,6 +288,8 @@ def _version(dist: str) -> str | None:
     version = getattr(sys.modules.get(dist), "__version__", None)
     if version is not None:
         return str(version)
+    import importlib.metadata  # ~40 ms of start-up, so only for a package not imported
+
     try:
         return importlib.metadata.version(dist)
     except importlib.metadata.PackageNotFoundError:
