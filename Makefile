@@ -35,8 +35,10 @@ thirdparty: $(STAMP)
 demo: fmus
 	$(VENV)/bin/cosim paper --out out/paper
 
+# One BLAS thread per test worker: two workers on two cores, and OpenBLAS threads on
+# small matrices only contend (expm of 5x5 measured 4-100x slower under load).
 test: fmus
-	$(PY) -m pytest -n 2 -q tests
+	OPENBLAS_NUM_THREADS=1 $(PY) -m pytest -n 2 -q tests
 
 bench: fmus
 	$(PY) -m benchmarks.run --out out/bench
