@@ -34,6 +34,7 @@ written for libcosim keep their steps.
 from __future__ import annotations
 
 import hashlib
+import math
 import os
 import shutil
 import tempfile
@@ -210,24 +211,43 @@ def _system(root: etree._Element, path: Path) -> System:
     return system
 
 
+def _number(el: etree._Element, attr: str, default=None, kind=float):
+    """Attribute ``attr`` of ``el`` as a finite ``kind``, ``default`` if absent; the
+    schema lets through text that is no number (``1e``) or none we can use (``INF``, or
+    a step annotation it does not validate), so a bad one is refused here in one line."""
+    text = el.get(attr)
+    if text is None:
+        return default
+    try:
+        value = kind(text)
+        if kind is float and not math.isfinite(value):
+            raise ValueError
+    except ValueError:
+        tag = etree.QName(el).localname
+        raise SystemDescriptionError(
+            f"{el.getroottree().docinfo.URL}:{el.sourceline}: {tag} {attr}={text!r} is not a "
+            f"finite {'integer' if kind is int else 'number'}") from None
+    return value
+
+
 def _unit(el: etree._Element) -> Unit:
     base = el.find("ssc:BaseUnit", NS)
-    return Unit(el.get("name"), tuple(int(base.get(k, 0)) for k in _BASE),
-                float(base.get("factor", 1.0)), float(base.get("offset", 0.0)))
+    return Unit(el.get("name"), tuple(_number(base, k, 0, int) for k in _BASE),
+                _number(base, "factor", 1.0), _number(base, "offset", 0.0))
 
 
 def _default_experiment(el, system: System) -> None:
     if el is None:
         return
-    system.start_time = float(el.get("startTime", 0.0))
-    system.stop_time = float(el.get("stopTime")) if el.get("stopTime") else None
+    system.start_time = _number(el, "startTime", 0.0)
+    system.stop_time = _number(el, "stopTime") if el.get("stopTime") else None
     ours = _annotation(el, PC_TYPE, "pc:Experiment")
     if ours is not None and ours.get("stepSize"):
-        system.step = float(ours.get("stepSize"))
+        system.step = _number(ours, "stepSize")
         return
     osp = _annotation(el, OSP_TYPE, "osp:Algorithm/osp:FixedStepAlgorithm")
     if osp is not None and osp.get("baseStepSize"):
-        system.step = float(osp.get("baseStepSize"))
+        system.step = _number(osp, "baseStepSize")
 
 
 def _annotation(el, type_: str, child: str):
@@ -264,8 +284,8 @@ def _rate(el, system: System, where: str) -> Fraction:
             hint = _annotation(el, OSP_TYPE, "osp:StepSizeHint")
             if hint is None or not system.step:
                 return Fraction(1)
-            rate = Fraction(float(hint.get("value")) / system.step).limit_denominator(1000)
-    except (ValueError, ZeroDivisionError, TypeError):
+            rate = Fraction(_number(hint, "value") / system.step).limit_denominator(1000)
+    except (ValueError, ZeroDivisionError, TypeError, OverflowError):
         raise SystemDescriptionError(f"{where}: component {el.get('name')!r}: bad rate annotation") from None
     if rate <= 0 or (rate.numerator != 1 and rate.denominator != 1):
         raise SystemDescriptionError(
@@ -286,7 +306,7 @@ def _connection(el: etree._Element) -> Connection:
     lt = el.find("ssc:LinearTransformation", NS)
     transformation = None
     if lt is not None:
-        transformation = LinearTransformation(float(lt.get("factor", 1.0)), float(lt.get("offset", 0.0)))
+        transformation = LinearTransformation(_number(lt, "factor", 1.0), _number(lt, "offset", 0.0))
     elif any(el.find(f"ssc:{t}MappingTransformation", NS) is not None
              for t in ("Boolean", "Integer", "Enumeration")):
         raise SystemDescriptionError(
@@ -329,15 +349,13 @@ def _parameter_set(root: etree._Element, path: Path) -> dict[str, tuple[object, 
         if t in ("Enumeration", "Binary"):
             raise SystemDescriptionError(
                 f"{path}:{p.sourceline}: parameter {p.get('name')!r}: {t} values are not supported")
-        params[p.get("name")] = (_typed(t, v.get("value")), v.get("unit"))
+        value = _number(v, "value", kind=float if t == "Real" else int) \
+            if t in ("Real", "Integer") else _typed(t, v.get("value"))
+        params[p.get("name")] = (value, v.get("unit"))
     return params
 
 
 def _typed(type_: str, text: str):
-    if type_ == "Real":
-        return float(text)
-    if type_ == "Integer":
-        return int(text)
     if type_ == "Boolean":
         return text.strip() in ("true", "1")
     return text
