@@ -9,6 +9,7 @@ check (:mod:`cosim.inspect`) composes it with a connection's LinearTransformatio
 """
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 
 from .errors import IncompatibleConnectionError
@@ -66,6 +67,11 @@ def conversion(start: str | None, start_unit: Unit | None,
                 f"{prefix}unit {name!r} has no definition, so it is compatible only with "
                 f"itself, not with {(end if name == start else start)!r}; define it in "
                 f"ssd:Units or set suppressUnitConversion")
+    for name, unit in ((start, start_unit), (end, end_unit)):
+        if not (unit.factor != 0.0 and math.isfinite(unit.factor)):
+            raise IncompatibleConnectionError(
+                f"{prefix}unit {name!r} has BaseUnit factor {unit.factor!r}: a unit must "
+                f"scale to SI by a finite, non-zero factor")
     if tuple(start_unit.exponents) != tuple(end_unit.exponents):
         raise IncompatibleConnectionError(
             f"{prefix}incompatible units {start!r} [{dimension(start_unit)}] and "
