@@ -23,7 +23,7 @@ from fractions import Fraction
 from pathlib import Path
 
 import pytest
-from hypothesis import Phase, assume, event, given, settings
+from hypothesis import assume, event, given, settings
 from hypothesis import strategies as st
 from lxml import etree
 
@@ -399,22 +399,20 @@ def test_different_exponents_are_refused_naming_both_units(ea, eb, fa, oa, fb, o
     assert "\n" not in msg
 
 
-@pytest.mark.xfail(strict=True, raises=ZeroDivisionError, reason=(
-    "known defect: a unit whose BaseUnit factor is 0 (valid to the XSD, and in an FMU's "
-    "UnitDefinitions) makes units.conversion divide by zero, which escapes "
-    "inspect.resolve (documented never to raise for a user error) and `cosim check`"))
-@props(30, report_multiple_bugs=False, phases=(Phase.explicit, Phase.generate))  # as found
-@given(compatible(2), st.booleans())
-def test_a_unit_of_factor_zero_is_refused_not_divided_by(pair, first):
+@props(40)
+@given(compatible(2), st.sampled_from([0.0, -0.0, math.inf, -math.inf, math.nan]),
+       st.booleans())
+def test_a_unit_of_factor_zero_or_not_finite_is_refused_naming_it(pair, factor, first):
+    """A BaseUnit factor of 0 (the XSD allows it) once made the conversion divide by
+    zero, which escaped inspect.resolve and `cosim check`; now it is refused, as is an
+    infinite or NaN factor, on either side of a connection."""
     a, b = pair
-    zero = Unit("zero", a.exponents, 0.0, b.offset)
-    start, end = (zero, b) if first else (a, zero)
-    try:
-        factor, offset = units.conversion(start.name, start, end.name, end, "x.y -> z.w")
-    except IncompatibleConnectionError as exc:
-        assert "'zero'" in str(exc) and "\n" not in str(exc)
-        return
-    assert math.isfinite(factor) and math.isfinite(offset)
+    bad = Unit("bad", a.exponents, factor, b.offset)
+    start, end = (bad, b) if first else (a, bad)
+    with pytest.raises(IncompatibleConnectionError) as err:
+        units.conversion(start.name, start, end.name, end, "x.y -> z.w")
+    assert str(err.value).startswith("x.y -> z.w: ") and "'bad'" in str(err.value)
+    assert "\n" not in str(err.value)
 
 
 def _md(name, variables) -> ModelDescription:
