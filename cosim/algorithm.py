@@ -316,7 +316,7 @@ class FixedStepAlgorithm:
         # at the stop time: bring slower components up to it now. Short of it: the last
         # full communication point is returned (and recorded) on its own, and the
         # shortened step to the stop time is the next call
-        if self._tick == self._ticks and self.stop - self.time <= 1e-9 * delta:
+        if self._tick == self._ticks and self.stop - self.time <= _tolerance(t0, self.stop, delta):
             self._finish()
         return self.time
 
@@ -340,7 +340,8 @@ class FixedStepAlgorithm:
     def n_steps(self) -> int:
         """How many times :meth:`step` is called: the full base steps, then the shortened one."""
         full = -(-self._ticks // self.ticks_per_step)
-        short = self.stop - (self.start + self._ticks * self._delta) > 1e-9 * self._delta
+        short = (self.stop - (self.start + self._ticks * self._delta)
+                 > _tolerance(self.start, self.stop, self._delta))
         return max(1, full + short)
 
     # -- observation -----------------------------------------------------------------
@@ -385,10 +386,19 @@ def _periods(rates: dict) -> tuple[int, dict]:
     return ticks_per_step, {c: int(q * ticks_per_step) for c, q in r.items()}
 
 
+def _tolerance(start: float, stop: float, delta: float) -> float:
+    """How far apart two times from ``start`` to ``stop`` may be and still be one: 1e-9
+    of the span (or of a micro-tick ``delta``, if longer), plus the rounding of times
+    of that magnitude. One tolerance for the tick count and for the last step, so a
+    stop time a rounding error past a whole number of steps adds no sliver of a step."""
+    return 1e-9 * max(delta, stop - start) + 8 * math.ulp(max(abs(start), abs(stop)))
+
+
 def _whole_ticks(start: float, stop: float, delta: float) -> int:
     """Whole micro-ticks from start to stop (a rounding error short of one counts)."""
     n = (stop - start) / delta
-    return round(n) if abs(n - round(n)) < 1e-9 * max(1.0, n) else math.floor(n)
+    k = round(n)
+    return k if abs(stop - (start + k * delta)) <= _tolerance(start, stop, delta) else math.floor(n)
 
 
 def _last_points(period: dict, ticks: int, start: float, stop: float, delta: float) -> list:
@@ -396,7 +406,7 @@ def _last_points(period: dict, ticks: int, start: float, stop: float, delta: flo
     out = []
     for c, p in period.items():
         last = start + (ticks // p) * p * delta
-        if stop - last > 1e-9 * delta:
+        if stop - last > _tolerance(start, stop, delta):
             out.append((c, last))
     return out
 
