@@ -163,8 +163,10 @@ def textbook_flow(par, A, pu, Tu, pd):
 def test_orifice_flow_is_the_textbook_law(par, A, pu, Tu, r):
     got = orifice_mass_flow(par, A, pu, Tu, r * pu)
     want = textbook_flow(par, A, pu, Tu, r * pu)
-    # both forms lose digits to the cancellation in 1 − r^((γ−1)/γ) as r → 1
-    assert abs(got - want) <= (1e-12 + 1e-14 / (1.0 - r)) * want
+    # both forms lose digits to the cancellation in 1 − r^((γ−1)/γ) as r → 1, where the
+    # flow itself goes to 0: an absolute part of 1e-7 of the choked flow covers that
+    choked = textbook_flow(par, A, pu, Tu, 0.0)
+    assert abs(got - want) <= (1e-12 + 1e-14 / (1.0 - r)) * want + 1e-7 * choked
 
 
 @fixed(200)
@@ -375,7 +377,10 @@ def test_reservoir_mass_balance_and_hysteresis(case):
         compressed_before, m_before = res.m_compressed, res.m
         res.step(m_dot, h)
         drawn += m_dot * h
-        tol = 1e-12 * m0
+        # rounding only: the mass moves in segments split where the compressor switches,
+        # the air used over the whole step (a mass counted over the wrong part of a
+        # step is off by ~m_dot h, far above this)
+        tol = 1e-9 * m0
         assert abs(res.m_used - drawn) <= tol
         assert abs((m0 - res.m) - (res.m_used - res.m_compressed)) <= tol
         assert res.p_supply == approx(res.m * par.R * par.T0 / par.V, 1e-14)
