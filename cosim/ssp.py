@@ -349,16 +349,17 @@ def _parameter_set(root: etree._Element, path: Path) -> dict[str, tuple[object, 
         if t in ("Enumeration", "Binary"):
             raise SystemDescriptionError(
                 f"{path}:{p.sourceline}: parameter {p.get('name')!r}: {t} values are not supported")
-        value = _number(v, "value", kind=float if t == "Real" else int) \
-            if t in ("Real", "Integer") else _typed(t, v.get("value"))
-        params[p.get("name")] = (value, v.get("unit"))
+        params[p.get("name")] = (_typed(t, v), v.get("unit"))
     return params
 
 
-def _typed(type_: str, text: str):
+def _typed(type_: str, el: etree._Element):
+    """The ``value`` of an ``ssv:<type_>`` element as that type."""
+    if type_ in ("Real", "Integer"):
+        return _number(el, "value", kind=float if type_ == "Real" else int)
     if type_ == "Boolean":
-        return text.strip() in ("true", "1")
-    return text
+        return el.get("value").strip() in ("true", "1")
+    return el.get("value")
 
 
 def _apply(comp: Component, params: dict, where: str) -> None:

@@ -67,7 +67,6 @@ def conversion(start: str | None, start_unit: Unit | None,
                 f"{prefix}unit {name!r} has no definition, so it is compatible only with "
                 f"itself, not with {(end if name == start else start)!r}; define it in "
                 f"ssd:Units or set suppressUnitConversion")
-    for name, unit in ((start, start_unit), (end, end_unit)):
         if not (unit.factor != 0.0 and math.isfinite(unit.factor)):
             raise IncompatibleConnectionError(
                 f"{prefix}unit {name!r} has BaseUnit factor {unit.factor!r}: a unit must "
