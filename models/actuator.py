@@ -3,12 +3,12 @@
 ``Actuator`` holds the chamber pressure of one actuator and advances it over a
 communication step with adaptive Dormand–Prince 5(4) sub-steps, evaluating the one copy
 of the regulator, orifice and chamber model in ``pneumatic`` (eqs 12–19,
-docs/physics.md §4).
+docs/physics.md §4), through its written-out form with the step's inputs held
+(``pneumatic.held_rates``).
 """
 import math
 
-from .pneumatic import (chamber_mass_flow, chamber_temperature, chamber_volume,
-                        pressure_rate, regulator_area)
+from .pneumatic import chamber_temperature, chamber_volume, held_rates
 
 
 # Dormand–Prince 5(4) tableau (Hairer, Nørsett & Wanner, Solving ODEs I, Table 5.2).
@@ -80,7 +80,6 @@ class Actuator:
         self._p_supply = None           # supply pressure of the last step, Pa
         self._h_sub = None              # proposed next sub-step, s
         self._height_end = None         # h0 + defl extrapolated to the end of the last step
-        self._in = (0.0, 0.0, 0.0, 1.0)  # v_reg, h0 + defl, defl_rate, p_supply
 
     @property
     def T(self):
@@ -99,20 +98,6 @@ class Actuator:
     def F_total(self):
         """Total chamber force ``(p − p_atm) Ab``, N."""
         return (self.p - self.params.p_atm) * self.params.Ab
-
-    def _rates(self, s, pb):
-        """(ṗ, ṁ into the chamber) at time s into the step, or None if pb <= 0."""
-        if not pb > 0.0:
-            return None
-        par = self.params
-        v_reg, height, defl_rate, p_supply = self._in
-        h_now = height + defl_rate * s
-        if not h_now > 0.0:
-            chamber_volume(par, h_now - par.h0)  # raises the one-line error
-        # one temperature per evaluation: eq (18) and the venting flow both need it
-        Tb = chamber_temperature(par, pb, p_supply)
-        m = chamber_mass_flow(par, regulator_area(par, v_reg, pb), pb, p_supply, Tb)
-        return pressure_rate(par, pb, Tb, m, par.Ab * h_now, par.Ab * defl_rate), m
 
     def step(self, v_reg, defl, defl_rate, p_supply, h):
         """Advance the chamber pressure from t to t + h, eq (18), with inputs held.
@@ -139,14 +124,14 @@ class Actuator:
             # the difference as the isentropic compression it is (p V^γ and mass kept)
             self.p *= (self._height_end / height) ** self.params.gamma
         self._height_end = height + defl_rate * h
-        self._in = (float(v_reg), height, float(defl_rate), float(p_supply))
         self._p_supply = float(p_supply)
+        f = held_rates(self.params, float(v_reg), self._p_supply, height, float(defl_rate))
         s, pb, m_in, m_out, n = 0.0, self.p, 0.0, 0.0, 0
         hs = h if self._h_sub is None else min(self._h_sub, h)
-        k1 = self._rates(0.0, pb)
+        k1 = f(0.0, pb)
         while s < h:
             hh = h - s if s + hs >= h * (1.0 - 1e-12) else hs
-            res = self._dp54(s, pb, k1, hh)
+            res = _dp54(f, s, pb, k1, hh)
             if res is None:                 # a stage went to p <= 0: shrink and retry
                 hs = hh * 0.25
                 continue
@@ -164,41 +149,53 @@ class Actuator:
         self.p, self.n_substeps = pb, n
         self.m_dot, self.m_vented = m_in / h, m_out / h
 
-    def _dp54(self, s, pb, k1, hh):
-        """One Dormand–Prince sub-step: (p, last stage, error, fill mass, vent mass)."""
-        f = self._rates
-        a2, a3, a4, a5, a6, b = _A[1], _A[2], _A[3], _A[4], _A[5], _A[6]
-        d1 = k1[0]
-        k2 = f(s + _C[1] * hh, pb + hh * a2[0] * d1)
-        if k2 is None:
-            return None
-        d2 = k2[0]
-        k3 = f(s + _C[2] * hh, pb + hh * (a3[0] * d1 + a3[1] * d2))
-        if k3 is None:
-            return None
-        d3 = k3[0]
-        k4 = f(s + _C[3] * hh, pb + hh * (a4[0] * d1 + a4[1] * d2 + a4[2] * d3))
-        if k4 is None:
-            return None
-        d4 = k4[0]
-        k5 = f(s + _C[4] * hh, pb + hh * (a5[0] * d1 + a5[1] * d2 + a5[2] * d3 + a5[3] * d4))
-        if k5 is None:
-            return None
-        d5 = k5[0]
-        k6 = f(s + hh, pb + hh * (a6[0] * d1 + a6[1] * d2 + a6[2] * d3 + a6[3] * d4
-                                  + a6[4] * d5))
-        if k6 is None:
-            return None
-        d6 = k6[0]
-        p_new = pb + hh * (b[0] * d1 + b[2] * d3 + b[3] * d4 + b[4] * d5 + b[5] * d6)
-        k7 = f(s + hh, p_new)
-        if k7 is None:
-            return None
-        e = _E
-        err = abs(hh * (e[0] * d1 + e[2] * d3 + e[3] * d4 + e[4] * d5 + e[5] * d6
-                        + e[6] * k7[0]))
-        ms = (k1[1], k3[1], k4[1], k5[1], k6[1])
-        ws = (b[0], b[2], b[3], b[4], b[5])
-        dm_in = hh * sum(w * m for w, m in zip(ws, ms) if m > 0.0)
-        dm_out = -hh * sum(w * m for w, m in zip(ws, ms) if m < 0.0)
-        return p_new, k7, err, dm_in, dm_out
+
+
+# the tableau as plain floats for _dp54 (a Python local is the fastest name)
+(_A21,), (_A31, _A32), (_A41, _A42, _A43), (_A51, _A52, _A53, _A54), \
+    (_A61, _A62, _A63, _A64, _A65), (_B1, _, _B3, _B4, _B5, _B6) = _A[1:]
+_C2, _C3, _C4, _C5 = _C[1:5]
+_E1, _, _E3, _E4, _E5, _E6, _E7 = _E
+
+
+def _dp54(f, s, pb, k1, hh):
+    """One Dormand–Prince sub-step of ``ṗ = f(s, p)[0]`` from ``(s, pb)`` over ``hh``.
+
+    ``k1 = f(s, pb)``. Returns ``(p, f at the end, error estimate, mass filled, mass
+    vented)``, or None if a stage went to ``p <= 0`` (the caller shrinks the sub-step).
+    The masses are the 5th-order quadrature of the mass flow's positive and negative
+    parts over the sub-step.
+    """
+    d1 = k1[0]
+    k2 = f(s + _C2 * hh, pb + hh * _A21 * d1)
+    if k2 is None:
+        return None
+    d2 = k2[0]
+    k3 = f(s + _C3 * hh, pb + hh * (_A31 * d1 + _A32 * d2))
+    if k3 is None:
+        return None
+    d3 = k3[0]
+    k4 = f(s + _C4 * hh, pb + hh * (_A41 * d1 + _A42 * d2 + _A43 * d3))
+    if k4 is None:
+        return None
+    d4 = k4[0]
+    k5 = f(s + _C5 * hh, pb + hh * (_A51 * d1 + _A52 * d2 + _A53 * d3 + _A54 * d4))
+    if k5 is None:
+        return None
+    d5 = k5[0]
+    k6 = f(s + hh, pb + hh * (_A61 * d1 + _A62 * d2 + _A63 * d3 + _A64 * d4 + _A65 * d5))
+    if k6 is None:
+        return None
+    d6 = k6[0]
+    p_new = pb + hh * (_B1 * d1 + _B3 * d3 + _B4 * d4 + _B5 * d5 + _B6 * d6)
+    k7 = f(s + hh, p_new)
+    if k7 is None:
+        return None
+    err = abs(hh * (_E1 * d1 + _E3 * d3 + _E4 * d4 + _E5 * d5 + _E6 * d6 + _E7 * k7[0]))
+    fill = vent = 0.0
+    for w, m in ((_B1, k1[1]), (_B3, k3[1]), (_B4, k4[1]), (_B5, k5[1]), (_B6, k6[1])):
+        if m > 0.0:
+            fill += w * m
+        elif m < 0.0:
+            vent += w * m
+    return p_new, k7, err, hh * fill, -hh * vent

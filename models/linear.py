@@ -4,7 +4,7 @@ A linear co-simulation unit holds its inputs over a communication step, so the s
 integrated exactly by the matrix exponential of the augmented system. ``expm`` runs once
 per step size; afterwards a step is two small matrix-vector products.
 """
-from operator import mul
+import copy
 
 import numpy as np
 import scipy.linalg
@@ -42,15 +42,45 @@ def zoh(A, B, h):
     return E[:n, :n].copy(), E[:n, n:].copy()
 
 
+def affine_function(rows, n_x, n_u):
+    """Compile ``y_i = Σ_j rows[i][j]·(x ++ u)_j`` into a function ``f(x, u) -> list``.
+
+    The per-step work of a linear unit is a handful of products of known constants with
+    a few state and input values. Python runs that fastest as one straight-line
+    expression per output with the constants as literals (``repr`` of a float is exact),
+    so the expression is written once here and compiled: about a third of the time of
+    a loop over the rows, with the same products added in the same order (zero
+    coefficients are left out, which changes no finite sum).
+
+    Parameters
+    ----------
+    rows : sequence of sequences of float
+        One row per output, of length ``n_x + n_u``.
+    n_x, n_u : int
+        How many of the arguments are states (``x``) and inputs (``u``).
+    """
+    names = [f"x{j}" for j in range(n_x)] + [f"u{k}" for k in range(n_u)]
+    exprs = []
+    for row in rows:
+        terms = [f"{float(c)!r} * {names[j]}" for j, c in enumerate(row) if c != 0.0]
+        exprs.append(" + ".join(terms) if terms else "0.0")
+    unpack = "".join(f"    {', '.join(part)}, = {var}\n"
+                     for part, var in ((names[:n_x], "x"), (names[n_x:], "u")) if part)
+    source = f"def f(x, u):\n{unpack}    return [{', '.join(exprs)}]\n"
+    scope = {}
+    exec(compile(source, "<models.linear.affine_function>", "exec"), scope)
+    return scope["f"]
+
+
 class LinearUnit:
     """A linear system ``ẋ = A x + B u``, ``y = C x + D u`` stepped exactly.
 
     The per-step work is done on plain Python floats (:meth:`step_values`,
-    :meth:`output_values`): for the project's units (4 states, 2-3 inputs, 8 outputs)
-    that is about half the cost of numpy's small matrix products and of the array
-    conversions around them, and ``C``, ``D`` are mostly zeros, which the float path
-    skips. State is in plain attributes (a list and dicts), so ``copy.deepcopy`` saves
-    and restores it whole.
+    :meth:`output_values`) by functions compiled from the matrices
+    (:func:`affine_function`): for the project's units (4 states, 2-3 inputs, 8
+    outputs) a fifth of numpy's small matrix products and the array conversions around
+    them. The state is a plain list, so ``copy.deepcopy`` saves and restores it whole;
+    the compiled functions are made again after a copy or unpickling.
 
     Parameters
     ----------
@@ -72,11 +102,20 @@ class LinearUnit:
         self.C = np.asarray(C, dtype=float).reshape(-1, n)
         self.D = np.asarray(D, dtype=float).reshape(self.C.shape[0], self.B.shape[1])
         self.x = np.zeros(n) if x0 is None else np.array(x0, dtype=float).reshape(n)
-        # y_i = sum of c·x_j over the nonzero C entries + sum of d·u_k over D's
-        self._rows = tuple((tuple((j, float(c)) for j, c in enumerate(cr) if c != 0.0),
-                            tuple((k, float(d)) for k, d in enumerate(dr) if d != 0.0))
-                           for cr, dr in zip(self.C, self.D))
-        self._cache = {}
+        self._all = tuple(range(self.C.shape[0]))
+        self._cache = {}      # h -> rows of [Ad Bd] (floats): picklable, kept in copies
+        self._compiled = {}   # what affine_function made: remade, never copied
+
+    def __getstate__(self):
+        state = dict(self.__dict__)
+        state["_compiled"] = {}
+        return state
+
+    def __deepcopy__(self, memo):
+        new = self.__class__.__new__(self.__class__)
+        memo[id(self)] = new
+        new.__dict__.update(copy.deepcopy(self.__getstate__(), memo))
+        return new
 
     @property
     def x(self):
@@ -93,29 +132,45 @@ class LinearUnit:
         except KeyError:
             if len(self._cache) >= _CACHE_MAX:
                 self._cache.clear()
+                self._compiled.clear()
             Ad, Bd = zoh(self.A, self.B, h)
             # row i of [Ad Bd], to multiply with [x u] in one pass
             rows = tuple(tuple(float(a) for a in r) for r in np.hstack([Ad, Bd]))
             self._cache[h] = rows
             return rows
 
+    def _function(self, key):
+        """The compiled map of ``key``: a step size, or a tuple of output indices."""
+        try:
+            return self._compiled[key]
+        except KeyError:
+            n, m = self.B.shape
+            if isinstance(key, tuple):
+                rows = np.hstack([self.C, self.D])[list(key)]
+            else:
+                rows = self._discrete(key)
+            f = self._compiled[key] = affine_function(rows, n, m)
+            return f
+
     def step_values(self, u, h):
         """Advance the state by ``h`` s with the input ``u`` (floats, length m) held."""
-        xu = self._x + list(u)
-        # map(mul, ...) runs in C: no Python frame per product, unlike a generator
-        self._x = [sum(map(mul, r, xu)) for r in self._discrete(h)]
+        try:
+            f = self._compiled[h]
+        except KeyError:
+            f = self._function(h)
+        self._x = f(self._x, u)
 
-    def output_values(self, u):
-        """Outputs ``y = C x + D u`` at the current state, as a list of floats."""
-        x, y = self._x, []
-        for cr, dr in self._rows:
-            acc = 0.0
-            for j, c in cr:
-                acc += c * x[j]
-            for k, d in dr:
-                acc += d * u[k]
-            y.append(acc)
-        return y
+    def output_values(self, u, which=None):
+        """Outputs ``y = C x + D u`` at the current state, as a list of floats.
+
+        ``which``: a tuple of output indices to compute only those (in that order).
+        """
+        key = self._all if which is None else which
+        try:
+            f = self._compiled[key]
+        except KeyError:
+            f = self._function(key)
+        return f(self._x, u)
 
     def step(self, u, h):
         """Advance the state by ``h`` seconds with the input ``u`` held.

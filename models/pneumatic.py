@@ -218,3 +218,74 @@ def chamber_mass_flow(p, AP, pb, p_supply, Tb=None):
             Tb = chamber_temperature(p, pb, p_supply)
         return -orifice_mass_flow(p, -AP, pb, Tb, p.p_atm)
     return 0.0
+
+
+def held_rates(p, v_reg, p_supply, height, height_rate):
+    """Eq (18) with the inputs of one communication step held: ``f(s, pb) -> (Ṗb, ṁ)``.
+
+    The actuator integrates this many times per step (``actuator.Actuator``), so the
+    composition ``pressure_rate(chamber_mass_flow(regulator_area(...)), ...)`` of the
+    functions above is written out here once, with what does not change over the step
+    (the clamped command and set point, the exponents, the fill branch's
+    ``sqrt(R T0)``) computed when the function is made. Every expression keeps the
+    order of operations of those functions, so the results are equal to theirs bit for
+    bit (``tests/test_pneumatic.py``); they remain the reference.
+
+    Parameters
+    ----------
+    p : PneumaticParams
+    v_reg : float
+        Regulator command, V (clamped to 0…v_max as in :func:`regulator_area`).
+    p_supply : float
+        Supply pressure, Pa (absolute, > 0).
+    height, height_rate : float
+        Chamber height ``h0 + defl`` at the start of the step (m) and its rate (m/s):
+        at ``s`` s into the step the volume is ``Ab (height + height_rate·s)``.
+
+    Returns
+    -------
+    callable
+        ``f(s, pb)``: ``(Ṗb, ṁ)`` (Pa/s, kg/s into the chamber) at chamber pressure
+        ``pb`` (Pa); None if ``pb <= 0``. Raises ``ChamberVolumeError`` where the
+        height is not positive.
+    """
+    g, R, T0, Cd, p_atm, Ab, k = p.gamma, p.R, p.T0, p.Cd, p.p_atm, p.Ab, p.k_reg
+    v = min(max(v_reg, 0.0), p.v_max)
+    p_set = p.kpa_per_volt * v + p_atm
+    t_exp = (g - 1.0) / g
+    r_crit, choked = p.r_crit, p._choked_factor
+    unchoked = 2.0 * g / (g - 1.0)
+    e1, e2 = 2.0 / g, (g + 1.0) / g
+    sqrt_fill = math.sqrt(R * T0)
+    sqrt = math.sqrt
+    V_dot = Ab * height_rate
+
+    def f(s, pb):
+        if not pb > 0.0:
+            return None
+        h_now = height + height_rate * s
+        if not h_now > 0.0:
+            chamber_volume(p, h_now - p.h0)  # raises the one-line error
+        Tb = T0 * (pb / p_supply) ** t_exp
+        area = k * (p_set - pb) / p_set
+        AP = min(max(area, -k), k)
+        if AP > 0.0:        # fill from the supply at T0 (orifice_mass_flow)
+            if pb >= p_supply:
+                m = 0.0
+            else:
+                r = pb / p_supply
+                scale = Cd * AP * p_supply / sqrt_fill
+                m = (scale * choked if r <= r_crit
+                     else scale * sqrt(unchoked * (r ** e1 - r ** e2)))
+        elif AP < 0.0:      # vent the chamber at Tb to atmosphere
+            if p_atm >= pb:
+                m = 0.0
+            else:
+                r = p_atm / pb
+                scale = Cd * -AP * pb / sqrt(R * Tb)
+                m = -(scale * choked if r <= r_crit
+                      else scale * sqrt(unchoked * (r ** e1 - r ** e2)))
+        else:
+            m = 0.0
+        return (g * R * Tb * m - g * pb * V_dot) / (Ab * h_now), m
+    return f
