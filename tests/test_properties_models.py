@@ -33,10 +33,10 @@ from scipy.signal import cont2discrete
 
 from models import metrics
 from models.actuator import Actuator
-from models.linear import LinearUnit, zoh
+from models.linear import LinearUnit, affine_function, zoh
 from models.lqr import LqrError, lqr
 from models.pneumatic import (PneumaticParams, chamber_mass_flow, chamber_temperature,
-                              orifice_mass_flow, pressure_rate, regulator_area)
+                              held_rates, orifice_mass_flow, pressure_rate, regulator_area)
 from models.reservoir import Reservoir, ReservoirParams
 
 
@@ -127,6 +127,26 @@ def test_linear_unit_step_is_a_semigroup(sys, h, seed):
     Ad, Bd, *_ = cont2discrete((A, B, C, D), h, method="zoh")
     scale = np.max(np.abs(Ad) @ np.abs(x0) + np.abs(Bd) @ np.abs(u))
     assert np.max(np.abs(x_whole - x_halves)) <= 1e-10 * scale
+
+
+@fixed(80)
+@given(rows=st.integers(1, 9).flatmap(lambda p: st.integers(1, 5).flatmap(
+    lambda n: st.integers(0, 3).flatmap(lambda m: st.tuples(
+        st.just((n, m)),
+        st.lists(st.lists(st.one_of(st.just(0.0), st.floats(-1e6, 1e6)),
+                          min_size=n + m, max_size=n + m), min_size=p, max_size=p))))),
+       seed=SEEDS)
+def test_compiled_affine_map_is_the_matrix_product(rows, seed):
+    """affine_function against numpy: the same products (zeros left out) and sums."""
+    (n, m), M = rows
+    g = rng(seed)
+    x, u = list(g.uniform(-1.0, 1.0, n)), list(g.uniform(-1.0, 1.0, m))
+    got = affine_function(M, n, m)(x, u)
+    M = np.array(M)
+    want = M @ np.array(x + u)
+    scale = np.abs(M) @ np.abs(np.array(x + u))
+    assert len(got) == len(M)
+    assert np.all(np.abs(np.array(got) - want) <= (n + m) * np.finfo(float).eps * scale)
 
 
 # ----------------------------------------------------------------------- orifice
@@ -542,3 +562,22 @@ def test_lag_of_a_shifted_record_rounds_to_the_shift(seed, n, k, dt):
     d, p = (s[abs(k):], s[:n]) if k >= 0 else (s[:n], s[abs(k):])
     got = metrics.lag(d, p, dt)
     assert abs(got - k * dt) < 0.5 * dt
+
+
+@fixed(300)
+@given(par=PARAMS, v_reg=st.floats(-2.0, 12.0), p_supply=PRESSURES, pb=PRESSURES,
+       height=st.floats(0.01, 0.3), rate=st.floats(-2.0, 2.0), s=st.floats(0.0, 1e-2),
+       at=st.sampled_from(["any", "atmosphere", "supply", "set point"]))
+def test_held_rates_are_the_composition_of_eqs_12_to_19_bit_for_bit(par, v_reg, p_supply, pb,
+                                                                     height, rate, s, at):
+    """The written-out right-hand side the actuator integrates against the functions it
+    replaces in the hot loop, on every branch: fill/vent, choked/unchoked, no flow at
+    atmosphere, supply or the regulator's set point, moving chamber."""
+    pb = {"any": pb, "atmosphere": par.p_atm, "supply": p_supply,
+          "set point": par.kpa_per_volt * min(max(v_reg, 0.0), par.v_max) + par.p_atm}[at]
+    assume(height + rate * s > 0.0)
+    Tb = chamber_temperature(par, pb, p_supply)
+    m = chamber_mass_flow(par, regulator_area(par, v_reg, pb), pb, p_supply, Tb)
+    h_now = height + rate * s
+    want = (pressure_rate(par, pb, Tb, m, par.Ab * h_now, par.Ab * rate), m)
+    assert held_rates(par, v_reg, p_supply, height, rate)(s, pb) == want
