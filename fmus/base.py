@@ -14,16 +14,35 @@ A unit implements three hooks:
 - ``compute_outputs()``: set the output attributes from the state and current inputs;
 - ``advance(t, h)``: advance the state over ``[t, t + h]`` with the inputs held.
 
-Outputs are recomputed lazily, on the first get after a set or a step, so a feedthrough
-output always reflects the inputs set last; ``do_step`` does not compute them first unless
-the unit sets ``OUTPUTS_BEFORE_STEP`` (its ``advance`` reads what ``compute_outputs`` sets). The whole instance (model objects included)
-is the FMU state: ``copy.deepcopy`` saves and restores it, ``pickle`` serializes it.
+Every Real variable lives in one array of doubles, ``_reals``, indexed by value
+reference (the attribute of a Real variable is a property over its slot), with two
+flags after the last slot: *outputs stale* (after a parameter change, a state restore,
+or a step of a unit whose outputs all feed through) and *feedthrough stale* (after an
+input was set: only the outputs that declare a dependency on inputs are out of date).
+A get recomputes the outputs when a flag says so, so a feedthrough output always
+reflects the inputs set last. ``do_step`` computes the outputs at its end (they are
+read next) unless every output feeds through; it computes them first only if the unit
+sets ``OUTPUTS_BEFORE_STEP`` (its ``advance`` reads what ``compute_outputs`` sets).
+
+The array is what makes the FMI calls of a master cheap: the libpython shim of our
+builds (``fmus/shim``) serves ``fmi2GetReal`` from it and writes ``fmi2SetReal`` of
+inputs into it without entering Python, and passes every other call, and every get the
+flags mark stale, to PythonFMU (``_register_fast_path``, docs/performance.md). Without
+the shim the same array serves PythonFMU's ``get_real``/``set_real``.
+
+The whole instance (model objects included) is the FMU state: ``copy.deepcopy`` saves
+and restores it (``_reals`` in place), ``pickle`` serializes it.
 """
 from __future__ import annotations
 
+import _ctypes
 import copy
+import ctypes
 import dataclasses
+import os
 import pickle
+import sys
+from array import array
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
@@ -36,6 +55,10 @@ _DEFAULT_START = {"Real": 0.0, "Integer": 0, "Boolean": False, "String": ""}
 _CAST = {"Real": float, "Integer": int, "Boolean": bool, "String": str}
 # Attributes of a slave that are bookkeeping of the PythonFMU loader, not model state.
 _NOT_STATE = frozenset({"log_queue"})
+# Per value reference, for the shim's fast path (fmus/shim/shim.c, same values):
+FAST_REAL = 1         # a Real variable: fmi2GetReal may read its slot
+FAST_INPUT = 2        # a Real input: fmi2SetReal may write its slot
+FAST_FEEDTHROUGH = 4  # an output with same-instant dependencies on inputs
 # Attribute names a variable may not take: Fmi2Slave's and UnitSlave's own.
 _RESERVED = frozenset({"time", "params", "model", "unit", "vars", "instance_name", "resources",
                        "visible", "log_queue", "guid", "author", "license", "version",
@@ -201,8 +224,24 @@ class UnitSlave(Fmi2Slave):
                if v.attr in _RESERVED or v.attr.startswith("_") or hasattr(Fmi2Slave, v.attr)]
         if bad:
             raise TypeError(f"{cls.__name__}: variable names {bad} clash with the slave's")
+        flags, outputs = [], []
+        for vr, v in enumerate(cls.VARIABLES):
+            f = 0
+            if v.type == "Real":
+                setattr(cls, v.attr, _real_slot(vr))
+                f = FAST_REAL | (FAST_INPUT if v.causality == "input" else 0)
+            if v.causality == "output":
+                outputs.append(v)
+                if v.depends:
+                    f |= FAST_FEEDTHROUGH
+            flags.append(f)
+        cls._FAST_FLAGS = bytes(flags)
+        #: outputs computed at the end of a step: unless every one feeds through (then the
+        #: master sets the inputs before it reads any, and they are computed at that get)
+        cls._EAGER = any(not v.depends for v in outputs)
 
     def __init__(self, **kwargs):
+        self._reals = array("d", bytes(8 * (len(self.VARIABLES) + 2)))
         super().__init__(**kwargs)
         self.description = self.DESCRIPTION
         for v in self.VARIABLES:
@@ -210,6 +249,60 @@ class UnitSlave(Fmi2Slave):
         self.time = 0.0
         self._built = False    # model objects made from the current parameters
         self._dirty = True     # outputs need recomputing from state and inputs
+        self._register_fast_path()
+
+    # -- the flags after the value slots, shared with the shim -----------------------
+    @property
+    def _dirty(self):
+        """All outputs need recomputing (parameters, state or the model objects changed)."""
+        return self._reals[-2] != 0.0
+
+    @_dirty.setter
+    def _dirty(self, value):
+        self._reals[-2] = 1.0 if value else 0.0
+        if not value:
+            self._reals[-1] = 0.0
+
+    @property
+    def _stale_inputs(self):
+        """An input was set since the outputs were computed (feedthrough ones are stale)."""
+        return self._reals[-1] != 0.0
+
+    @_stale_inputs.setter
+    def _stale_inputs(self, value):
+        self._reals[-1] = 1.0 if value else 0.0
+
+    def _register_fast_path(self):
+        """Give the shim of this FMU (if it has one) the address of ``_reals`` and self.
+
+        The shim (``binaries/linux64/<modelIdentifier>.so``, already loaded by the host:
+        opened here with ``RTLD_NOLOAD``) keeps it for the instance being created on this
+        thread, and calls :meth:`_sync` itself before serving a stale get. A build
+        without the shim, a host that loaded the binary from elsewhere, or a platform
+        without it: nothing happens, every call goes through PythonFMU.
+        """
+        if not self.resources or not sys.platform.startswith("linux"):
+            return
+        so = os.path.join(os.path.dirname(os.path.abspath(self.resources)), "binaries",
+                          "linux64", f"{type(self).__name__}.so")
+        try:
+            # PyDLL: the call keeps the GIL (the shim interns a Python string in it)
+            lib = ctypes.PyDLL(so, mode=os.RTLD_NOLOAD | os.RTLD_NOW)
+        except OSError:
+            return
+        try:
+            register = lib.pneusim_fast_register
+            register.restype = None
+            register.argtypes = (ctypes.c_void_p, ctypes.c_size_t, ctypes.c_char_p,
+                                 ctypes.py_object)
+            # _FAST_FLAGS is a class attribute: it lives as long as the instances; the
+            # shim borrows self, which PythonFMU holds until fmi2FreeInstance
+            register(self._reals.buffer_info()[0], len(self.VARIABLES), self._FAST_FLAGS,
+                     self)
+        except AttributeError:
+            pass                # a binary without the fast path
+        finally:
+            _ctypes.dlclose(lib._handle)   # the host's reference keeps it loaded
 
     # -- hooks ------------------------------------------------------------------------
     def build(self):
@@ -217,6 +310,11 @@ class UnitSlave(Fmi2Slave):
 
     def compute_outputs(self):
         """Set the output attributes from the state and the current inputs."""
+
+    def compute_feedthrough(self):
+        """Set the outputs that feed through inputs (called when only inputs changed
+        since :meth:`compute_outputs`); by default all of them."""
+        self.compute_outputs()
 
     def advance(self, t, h):
         """Advance the state from ``t`` to ``t + h`` s with the inputs held."""
@@ -245,6 +343,9 @@ class UnitSlave(Fmi2Slave):
         if self._dirty:
             self.compute_outputs()
             self._dirty = False
+        elif self._stale_inputs:
+            self.compute_feedthrough()
+            self._stale_inputs = False
 
     def _get(self, type_, vrs):
         self._sync()
@@ -266,7 +367,9 @@ class UnitSlave(Fmi2Slave):
                                 f"settable {type_} variable") from None
             if vr in params:
                 self._built = False
-        self._dirty = True
+                self._dirty = True
+            else:
+                self._stale_inputs = True
 
     def get_real(self, vrs):
         return self._get("Real", vrs)
@@ -311,15 +414,18 @@ class UnitSlave(Fmi2Slave):
             if not self._built:
                 self.build()
                 self._built, self._dirty = True, True
-            if self._dirty and self.OUTPUTS_BEFORE_STEP:
+            if self.OUTPUTS_BEFORE_STEP and (self._dirty or self._stale_inputs):
+                self.compute_outputs()
+            self.advance(current_time, step_size)
+            self.time = current_time + step_size
+            if self._EAGER:
                 self.compute_outputs()
                 self._dirty = False
-            self.advance(current_time, step_size)
+            else:
+                self._dirty = True
         except ValueError as e:   # the models' one-line errors (bad input, parameter)
             self.log(f"{self.instance_name}: {e}", Fmi2Status.error)
             raise
-        self.time = current_time + step_size
-        self._dirty = True
         return True
 
     # -- whole-instance FMU state -----------------------------------------------------
@@ -328,8 +434,11 @@ class UnitSlave(Fmi2Slave):
                               if k not in _NOT_STATE})
 
     def _set_fmu_state(self, state):
-        # Copy again: the master may restore the same saved state more than once.
-        self.__dict__.update(copy.deepcopy(state))
+        # Copy again: the master may restore the same saved state more than once. The
+        # values go into the array the shim points at, not into a new one.
+        state = copy.deepcopy(state)
+        self._reals[:] = state.pop("_reals")
+        self.__dict__.update(state)
 
     @staticmethod
     def _fmu_state_to_bytes(state):
@@ -340,15 +449,35 @@ class UnitSlave(Fmi2Slave):
         return pickle.loads(data)
 
 
+def _real_slot(vr):
+    """The attribute of the Real variable ``vr``: a property over ``_reals[vr]``."""
+    def get(self):
+        return self._reals[vr]
+
+    def put(self, value):
+        self._reals[vr] = value
+    return property(get, put)
+
+
 class LinearSlave(UnitSlave):
     """A unit wrapping a ``models.linear.LinearUnit``: exact ZOH steps, ``y = Cx + Du``.
 
     Subclasses set ``INPUTS`` and ``OUTPUTS`` (attribute names in the order of the
-    unit's ``u`` and ``y``) and ``make_unit()``.
+    unit's ``u`` and ``y``) and ``make_unit()``. After an input was set only the
+    outputs that feed through (those with ``depends``) are computed again.
     """
 
     INPUTS: ClassVar[tuple[str, ...]] = ()
     OUTPUTS: ClassVar[tuple[str, ...]] = ()
+
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        vr = {v.attr: i for i, v in enumerate(cls.VARIABLES)}
+        deps = {v.attr: v.depends for v in cls.VARIABLES}
+        cls._IN_VR = tuple(vr[n] for n in cls.INPUTS)
+        cls._OUT_VR = tuple(vr[n] for n in cls.OUTPUTS)
+        ft = tuple(i for i, n in enumerate(cls.OUTPUTS) if deps[n])
+        cls._FT_ROWS, cls._FT_VR = ft, tuple(cls._OUT_VR[i] for i in ft)
 
     def make_unit(self):
         """Return the ``LinearUnit`` for the current parameters."""
@@ -359,11 +488,18 @@ class LinearSlave(UnitSlave):
 
     def _u(self):
         # plain floats: the unit's float path costs half its numpy one (models/linear.py)
-        return [getattr(self, n) for n in self.INPUTS]
+        b = self._reals
+        return [b[i] for i in self._IN_VR]
 
     def compute_outputs(self):
-        for name, y in zip(self.OUTPUTS, self.unit.output_values(self._u())):
-            setattr(self, name, y)
+        b = self._reals
+        for i, y in zip(self._OUT_VR, self.unit.output_values(self._u())):
+            b[i] = y
+
+    def compute_feedthrough(self):
+        b = self._reals
+        for i, y in zip(self._FT_VR, self.unit.output_values(self._u(), self._FT_ROWS)):
+            b[i] = y
 
     def advance(self, t, h):
         self.unit.step_values(self._u(), h)

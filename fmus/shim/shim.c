@@ -13,7 +13,8 @@
  *      puts the build-time site-packages (the project's venv: numpy, scipy) in front of
  *      the base interpreter's, without signal handlers, and releases the GIL so that
  *      PythonFMU's PyGILState_Ensure works from any host thread;
- *   3. dlopen()s the real library and forwards every fmi2* call of the CS API to it.
+ *   3. dlopen()s the real library and forwards every fmi2* call of the CS API to it,
+ *      except the gets and sets it can serve itself (the fast path below).
  * The environment variables PNEUSIM_PYTHON_LIB, PNEUSIM_PYTHON_HOME and
  * PNEUSIM_SITE_PACKAGES (':'-separated) override the build-time paths.
  *
@@ -211,6 +212,151 @@ __attribute__((destructor)) static void unload(void)
     real_handle = NULL;
 }
 
+/* ---- The fast path: Real values served from the unit's own array ---------------
+ *
+ * Our units (fmus/base.py, UnitSlave) keep every Real variable in one array of doubles
+ * indexed by value reference, followed by two flags: [n] all outputs stale, [n+1] an
+ * input was set since the outputs were computed. While its constructor runs (inside the
+ * real fmi2Instantiate, on the host's thread) a unit calls pneusim_fast_register() with
+ * the array's address, n, one flag byte per value reference (FAST_* below, the same
+ * values as in base.py) and itself. The shim then answers
+ *   fmi2GetReal of Real variables from the array, after calling the unit's _sync() if a
+ *     flag says the values asked for are stale (it recomputes the outputs and clears the
+ *     flags; if it raises, the get goes to PythonFMU, which reports the error), and
+ *   fmi2SetReal of Real inputs by writing the array and raising flag [n+1],
+ * without entering Python: these are 16 of the 23 FMI calls per step of the pneumatic
+ * quarter car. Anything else (other types, parameters, an unknown value reference, a
+ * unit that did not register) goes to PythonFMU as before. The array lives as long as
+ * the Python instance, which PythonFMU keeps until fmi2FreeInstance; fmi2Reset makes a
+ * new instance, which registers again. FMI allows one thread per instance at a time,
+ * and Python touches the array only inside calls on that instance, under the GIL. */
+#define FAST_REAL 1
+#define FAST_INPUT 2
+#define FAST_FEEDTHROUGH 4
+
+typedef struct {
+    double *values;              /* NULL: no fast path for this instance */
+    size_t n;
+    const unsigned char *flags;
+    void *slave;                 /* the Python instance (borrowed: PythonFMU owns it) */
+} Fast;
+
+/* The few C-API functions the fast path calls, looked up in the process at the first
+ * registration (the unit registering runs in Python, so libpython is loaded). */
+static struct {
+    int (*gil_ensure)(void);
+    void (*gil_release)(int);
+    void *(*call_method)(void *, void *, ...);  /* PyObject_CallMethodObjArgs */
+    void *(*intern)(const char *);               /* PyUnicode_InternFromString */
+    void (*decref)(void *);                      /* Py_DecRef */
+    void (*clear_error)(void);                   /* PyErr_Clear */
+    void *sync_name;                             /* "_sync", interned, never freed */
+} py;
+static pthread_once_t py_once = PTHREAD_ONCE_INIT;
+
+static void find_python_api(void)
+{
+    py.gil_ensure = (int (*)(void))dlsym(RTLD_DEFAULT, "PyGILState_Ensure");
+    py.gil_release = (void (*)(int))dlsym(RTLD_DEFAULT, "PyGILState_Release");
+    py.call_method = (void *(*)(void *, void *, ...))dlsym(RTLD_DEFAULT,
+                                                            "PyObject_CallMethodObjArgs");
+    py.intern = (void *(*)(const char *))dlsym(RTLD_DEFAULT, "PyUnicode_InternFromString");
+    py.decref = (void (*)(void *))dlsym(RTLD_DEFAULT, "Py_DecRef");
+    py.clear_error = (void (*)(void))dlsym(RTLD_DEFAULT, "PyErr_Clear");
+    if (py.gil_ensure && py.gil_release && py.call_method && py.intern && py.decref &&
+        py.clear_error) {
+        /* from pneusim_fast_register, called by Python (ctypes.PyDLL keeps the GIL;
+         * ensuring it again is harmless, and right for any other caller) */
+        int gil = py.gil_ensure();
+        py.sync_name = py.intern("_sync");
+        py.gil_release(gil);
+    }
+}
+
+/* Bring the outputs up to date by calling the unit's _sync() (what PythonFMU's get_real
+ * would do before reading them), without PythonFMU's list building and log handling.
+ * A failure is left for PythonFMU's get to raise again and report. */
+static int fast_sync(const Fast *f)
+{
+    if (!f->slave || !py.sync_name)
+        return 0;
+    int gil = py.gil_ensure();
+    void *r = py.call_method(f->slave, py.sync_name, NULL);
+    if (r)
+        py.decref(r);
+    else
+        py.clear_error();
+    py.gil_release(gil);
+    return r != NULL;
+}
+
+typedef struct {
+    fmi2Component real;          /* PythonFMU's instance */
+    Fast fast;
+} Instance;
+
+static __thread Fast pending;    /* set by pneusim_fast_register during instantiation */
+
+void pneusim_fast_register(double *values, size_t n, const unsigned char *flags,
+                           void *slave)
+{
+    pthread_once(&py_once, find_python_api);
+    pending.values = values;
+    pending.n = n;
+    pending.flags = flags;
+    pending.slave = slave;
+}
+
+static void take_pending(Instance *in)
+{
+    in->fast = pending;
+    pending.values = NULL;
+}
+
+/* 1: all of vr read from the array; 0: not (stale values, or not ours to serve). */
+static int fast_read(const Fast *f, const fmi2ValueReference vr[], size_t n, fmi2Real v[])
+{
+    const double *x = f->values;
+    if (x[f->n] != 0.0)
+        return 0;
+    unsigned char stale = x[f->n + 1] != 0.0 ? FAST_FEEDTHROUGH : 0;
+    for (size_t i = 0; i < n; i++) {
+        fmi2ValueReference r = vr[i];
+        if (r >= f->n || (f->flags[r] & (FAST_REAL | stale)) != FAST_REAL)
+            return 0;
+        v[i] = x[r];
+    }
+    return 1;
+}
+
+static int fast_get(const Fast *f, const fmi2ValueReference vr[], size_t n, fmi2Real v[])
+{
+    if (!f->values)
+        return 0;
+    if (fast_read(f, vr, n, v))
+        return 1;
+    for (size_t i = 0; i < n; i++)  /* not ours to serve: leave it all to PythonFMU */
+        if (vr[i] >= f->n || !(f->flags[vr[i]] & FAST_REAL))
+            return 0;
+    return fast_sync(f) && fast_read(f, vr, n, v);
+}
+
+static int fast_set(const Fast *f, const fmi2ValueReference vr[], size_t n,
+                    const fmi2Real v[])
+{
+    double *x = f->values;
+    if (!x)
+        return 0;
+    for (size_t i = 0; i < n; i++)
+        if (vr[i] >= f->n || !(f->flags[vr[i]] & FAST_INPUT))
+            return 0;
+    for (size_t i = 0; i < n; i++)
+        x[vr[i]] = v[i];
+    if (n)
+        x[f->n + 1] = 1.0;
+    return 1;
+}
+
 /* ---- FMI 2.0 API -------------------------------------------------------------- */
 
 const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
@@ -222,9 +368,20 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType,
                               fmi2Boolean loggingOn)
 {
     fmi2InstantiateTYPE *fn = (fmi2InstantiateTYPE *)resolve("fmi2Instantiate");
-    if (fn)
-        return fn(instanceName, fmuType, fmuGUID, fmuResourceLocation, functions, visible,
-                  loggingOn);
+    if (fn) {
+        Instance *in = calloc(1, sizeof *in);
+        if (!in)
+            return NULL;
+        pending.values = NULL;
+        in->real = fn(instanceName, fmuType, fmuGUID, fmuResourceLocation, functions,
+                      visible, loggingOn);
+        take_pending(in);
+        if (!in->real) {
+            free(in);
+            return NULL;
+        }
+        return in;
+    }
     if (functions && functions->logger)
         functions->logger(functions->componentEnvironment, instanceName, fmi2Fatal,
                           "logStatusFatal", "%s", load_error);
@@ -236,68 +393,115 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType,
 void fmi2FreeInstance(fmi2Component c)
 {
     fmi2FreeInstanceTYPE *fn = (fmi2FreeInstanceTYPE *)resolve("fmi2FreeInstance");
+    if (!c)
+        return;
     if (fn)
-        fn(c);
+        fn(((Instance *)c)->real);
+    free(c);
 }
 
-/* Every other function returns fmi2Status: forward it, or fmi2Error if not loaded. */
+#define REAL(c) (((Instance *)(c))->real)
+
+/* The cached entry points of the hot calls (resolve() would look them up each time). */
+static fmi2GetRealTYPE *real_get_real;
+static fmi2SetRealTYPE *real_set_real;
+
+fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n,
+                       fmi2Real v[])
+{
+    if (!c)
+        return fmi2Error;
+    if (fast_get(&((Instance *)c)->fast, vr, n, v))
+        return fmi2OK;
+    if (!real_get_real && !(real_get_real = (fmi2GetRealTYPE *)resolve("fmi2GetReal")))
+        return fmi2Error;
+    return real_get_real(REAL(c), vr, n, v);
+}
+
+fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n,
+                       const fmi2Real v[])
+{
+    if (!c)
+        return fmi2Error;
+    if (fast_set(&((Instance *)c)->fast, vr, n, v))
+        return fmi2OK;
+    if (!real_set_real && !(real_set_real = (fmi2SetRealTYPE *)resolve("fmi2SetReal")))
+        return fmi2Error;
+    return real_set_real(REAL(c), vr, n, v);
+}
+
+fmi2Status fmi2Reset(fmi2Component c)
+{
+    fmi2ResetTYPE *fn = (fmi2ResetTYPE *)resolve("fmi2Reset");
+    if (!c || !fn)
+        return fmi2Error;
+    /* PythonFMU makes a new Python instance, which registers its own array */
+    Instance *in = c;
+    in->fast.values = NULL;
+    pending.values = NULL;
+    fmi2Status status = fn(in->real);
+    take_pending(in);
+    return status;
+}
+
+/* Every other function returns fmi2Status: forward it to PythonFMU's instance, or
+ * fmi2Error if the library is not loaded. */
 #define FORWARD(NAME, PARAMS, ARGS)                                                      \
     fmi2Status NAME PARAMS                                                               \
     {                                                                                    \
         NAME##TYPE *fn = (NAME##TYPE *)resolve(#NAME);                                   \
+        if (!c)                                                                          \
+            return fmi2Error;                                                            \
         return fn ? fn ARGS : fmi2Error;                                                 \
     }
 
 typedef const fmi2ValueReference VRs[];
 
 FORWARD(fmi2SetDebugLogging,
-        (fmi2Component c, fmi2Boolean on, size_t n, const fmi2String cats[]), (c, on, n, cats))
+        (fmi2Component c, fmi2Boolean on, size_t n, const fmi2String cats[]), (REAL(c), on, n, cats))
 FORWARD(fmi2SetupExperiment,
         (fmi2Component c, fmi2Boolean tolDef, fmi2Real tol, fmi2Real t0, fmi2Boolean stopDef,
          fmi2Real t1),
-        (c, tolDef, tol, t0, stopDef, t1))
-FORWARD(fmi2EnterInitializationMode, (fmi2Component c), (c))
-FORWARD(fmi2ExitInitializationMode, (fmi2Component c), (c))
-FORWARD(fmi2Terminate, (fmi2Component c), (c))
-FORWARD(fmi2Reset, (fmi2Component c), (c))
-FORWARD(fmi2GetReal, (fmi2Component c, VRs vr, size_t n, fmi2Real v[]), (c, vr, n, v))
-FORWARD(fmi2GetInteger, (fmi2Component c, VRs vr, size_t n, fmi2Integer v[]), (c, vr, n, v))
-FORWARD(fmi2GetBoolean, (fmi2Component c, VRs vr, size_t n, fmi2Boolean v[]), (c, vr, n, v))
-FORWARD(fmi2GetString, (fmi2Component c, VRs vr, size_t n, fmi2String v[]), (c, vr, n, v))
-FORWARD(fmi2SetReal, (fmi2Component c, VRs vr, size_t n, const fmi2Real v[]), (c, vr, n, v))
+        (REAL(c), tolDef, tol, t0, stopDef, t1))
+FORWARD(fmi2EnterInitializationMode, (fmi2Component c), (REAL(c)))
+FORWARD(fmi2ExitInitializationMode, (fmi2Component c), (REAL(c)))
+FORWARD(fmi2Terminate, (fmi2Component c), (REAL(c)))
+FORWARD(fmi2GetInteger, (fmi2Component c, VRs vr, size_t n, fmi2Integer v[]), (REAL(c), vr, n, v))
+FORWARD(fmi2GetBoolean, (fmi2Component c, VRs vr, size_t n, fmi2Boolean v[]), (REAL(c), vr, n, v))
+FORWARD(fmi2GetString, (fmi2Component c, VRs vr, size_t n, fmi2String v[]), (REAL(c), vr, n, v))
 FORWARD(fmi2SetInteger, (fmi2Component c, VRs vr, size_t n, const fmi2Integer v[]),
-        (c, vr, n, v))
+        (REAL(c), vr, n, v))
 FORWARD(fmi2SetBoolean, (fmi2Component c, VRs vr, size_t n, const fmi2Boolean v[]),
-        (c, vr, n, v))
+        (REAL(c), vr, n, v))
 FORWARD(fmi2SetString, (fmi2Component c, VRs vr, size_t n, const fmi2String v[]),
-        (c, vr, n, v))
-FORWARD(fmi2GetFMUstate, (fmi2Component c, fmi2FMUstate *s), (c, s))
-FORWARD(fmi2SetFMUstate, (fmi2Component c, fmi2FMUstate s), (c, s))
-FORWARD(fmi2FreeFMUstate, (fmi2Component c, fmi2FMUstate *s), (c, s))
+        (REAL(c), vr, n, v))
+FORWARD(fmi2GetFMUstate, (fmi2Component c, fmi2FMUstate *s), (REAL(c), s))
+FORWARD(fmi2SetFMUstate, (fmi2Component c, fmi2FMUstate s), (REAL(c), s))
+FORWARD(fmi2FreeFMUstate, (fmi2Component c, fmi2FMUstate *s), (REAL(c), s))
 FORWARD(fmi2SerializedFMUstateSize, (fmi2Component c, fmi2FMUstate s, size_t *size),
-        (c, s, size))
+        (REAL(c), s, size))
 FORWARD(fmi2SerializeFMUstate, (fmi2Component c, fmi2FMUstate s, fmi2Byte b[], size_t size),
-        (c, s, b, size))
+        (REAL(c), s, b, size))
 FORWARD(fmi2DeSerializeFMUstate,
-        (fmi2Component c, const fmi2Byte b[], size_t size, fmi2FMUstate *s), (c, b, size, s))
+        (fmi2Component c, const fmi2Byte b[], size_t size, fmi2FMUstate *s), (REAL(c), b, size, s))
 FORWARD(fmi2GetDirectionalDerivative,
         (fmi2Component c, VRs vu, size_t nu, VRs vk, size_t nk, const fmi2Real dk[],
          fmi2Real dv[]),
-        (c, vu, nu, vk, nk, dk, dv))
+        (REAL(c), vu, nu, vk, nk, dk, dv))
 FORWARD(fmi2SetRealInputDerivatives,
         (fmi2Component c, VRs vr, size_t n, const fmi2Integer order[], const fmi2Real v[]),
-        (c, vr, n, order, v))
+        (REAL(c), vr, n, order, v))
 FORWARD(fmi2GetRealOutputDerivatives,
         (fmi2Component c, VRs vr, size_t n, const fmi2Integer order[], fmi2Real v[]),
-        (c, vr, n, order, v))
+        (REAL(c), vr, n, order, v))
 FORWARD(fmi2DoStep, (fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noPrior),
-        (c, t, h, noPrior))
-FORWARD(fmi2CancelStep, (fmi2Component c), (c))
-FORWARD(fmi2GetStatus, (fmi2Component c, const fmi2StatusKind s, fmi2Status *v), (c, s, v))
-FORWARD(fmi2GetRealStatus, (fmi2Component c, const fmi2StatusKind s, fmi2Real *v), (c, s, v))
+        (REAL(c), t, h, noPrior))
+FORWARD(fmi2CancelStep, (fmi2Component c), (REAL(c)))
+FORWARD(fmi2GetStatus, (fmi2Component c, const fmi2StatusKind s, fmi2Status *v), (REAL(c), s, v))
+FORWARD(fmi2GetRealStatus, (fmi2Component c, const fmi2StatusKind s, fmi2Real *v), (REAL(c), s, v))
 FORWARD(fmi2GetIntegerStatus, (fmi2Component c, const fmi2StatusKind s, fmi2Integer *v),
-        (c, s, v))
+        (REAL(c), s, v))
 FORWARD(fmi2GetBooleanStatus, (fmi2Component c, const fmi2StatusKind s, fmi2Boolean *v),
-        (c, s, v))
+        (REAL(c), s, v))
 FORWARD(fmi2GetStringStatus, (fmi2Component c, const fmi2StatusKind s, fmi2String *v),
-        (c, s, v))
+        (REAL(c), s, v))

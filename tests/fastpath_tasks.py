@@ -1,0 +1,150 @@
+"""Child-process tasks for the shim's fast path (``tests/test_fmus_fastpath.py``).
+
+The shim of our builds answers ``fmi2GetReal``/``fmi2SetReal`` from the unit's value
+array (``fmus/shim/shim.c``, ``fmus/base.py``). These tasks load an FMU through fmpy,
+count the calls that reach PythonFMU's Python side (``get_real``/``set_real`` of the
+unit's class, looked up by name on every call, so patching the class counts them), and
+return plain values for the test to check against closed forms and against a build
+without the shim. Like the other task modules this one imports neither ``models`` nor
+``fmus``.
+"""
+from __future__ import annotations
+
+import shutil
+import sys
+from pathlib import Path
+
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+
+
+class Counted:
+    """One FMU instance, with the Python get/set calls of its class counted."""
+
+    def __init__(self, fmu, name="inst"):
+        self.dir = extract(str(fmu))
+        self.md = read_model_description(self.dir)
+        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
+        self.messages = []
+        self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self.dir,
+                             modelIdentifier=self.md.coSimulation.modelIdentifier,
+                             instanceName=name)
+        self.fmu.instantiate(loggingOn=True, callbacks=self._callbacks())
+        entry = (Path(self.dir) / "resources" / "slavemodule.txt").read_text().strip()
+        cls = getattr(sys.modules[entry], self.md.coSimulation.modelIdentifier)
+        self.calls = {"get_real": 0, "set_real": 0}
+        for method in self.calls:
+            original = getattr(cls, method)
+
+            def counted(slave, *args, _original=original, _name=method):
+                self.calls[_name] += 1
+                return _original(slave, *args)
+            setattr(cls, method, counted)
+
+    def _callbacks(self):
+        from fmpy.fmi2 import (defaultCallbacks, fmi2CallbackFunctions,
+                               fmi2CallbackLoggerTYPE)
+
+        def logger(_env, _name, status, _category, message):
+            self.messages.append((int(status), message.decode("utf-8", "replace")))
+        cb = fmi2CallbackFunctions()
+        cb.logger = fmi2CallbackLoggerTYPE(logger)
+        cb.allocateMemory = defaultCallbacks.allocateMemory
+        cb.freeMemory = defaultCallbacks.freeMemory
+        self._keep = cb
+        return cb
+
+    def get(self, *names):
+        return [float(x) for x in self.fmu.getReal([self.vr[n] for n in names])]
+
+    def set(self, **values):
+        self.fmu.setReal([self.vr[n] for n in values], [float(v) for v in values.values()])
+
+    def counts(self):
+        return dict(self.calls)
+
+    def close(self):
+        self.fmu.terminate()
+        self.fmu.freeInstance()
+        shutil.rmtree(self.dir, ignore_errors=True)
+
+
+def quarter_car(fmu):
+    """Drive a QuarterCar through sets, steps and gets; count what reaches Python.
+
+    Returns
+    -------
+    dict
+        ``after_*``: the call counts after each phase; ``states``/``accel``: values
+        read, for the test's closed form of eq (1)-(2); ``params``: the parameters.
+    """
+    u = Counted(fmu)
+    out = {}
+    f = u.fmu
+    f.setupExperiment(startTime=0.0)
+    f.enterInitializationMode()
+    u.set(Ms=400.0)                       # a parameter: PythonFMU's path always
+    out["after_param"] = u.counts()
+    f.exitInitializationMode()
+    out["params"] = dict(zip(("Ms", "Mu", "ks", "bs"), u.get("Ms", "Mu", "ks", "bs")))
+    u.set(F_tyre=1500.0, F_act=-300.0)    # inputs
+    out["after_inputs"] = u.counts()
+    for k in range(20):
+        f.doStep(currentCommunicationPoint=k * 1e-3, communicationStepSize=1e-3)
+    out["after_steps"] = u.counts()
+    out["states"] = u.get("z_s", "v_s", "z_u", "v_u", "defl", "defl_rate")
+    out["after_state_gets"] = u.counts()
+    u.set(F_tyre=-800.0, F_act=250.0)     # new inputs: the accelerations feed through
+    out["accel"] = u.get("a_s", "a_u")
+    out["states_again"] = u.get("z_s", "v_s", "z_u", "v_u")
+    out["after_feedthrough"] = u.counts()
+    state = f.getFMUstate()
+    f.doStep(currentCommunicationPoint=0.02, communicationStepSize=1e-3)
+    moved = u.get("z_s", "v_s")
+    f.setFMUstate(state)                  # restored in place: the fast path reads it
+    out["restored"] = u.get("z_s", "v_s", "z_u", "v_u")
+    out["moved"] = moved
+    f.freeFMUstate(state)
+    f.reset()                             # a new Python instance registers again
+    f.setupExperiment(startTime=0.0)
+    f.enterInitializationMode()
+    f.exitInitializationMode()
+    before = u.counts()
+    out["after_reset"] = u.get("z_s", "v_s", "Ms")
+    u.set(F_tyre=100.0)
+    u.get("z_s")
+    out["reset_calls"] = {k: u.counts()[k] - before[k] for k in before}
+    u.close()
+    return out
+
+
+def failing_sync(fmu):
+    """A PressureController whose outputs cannot be computed for the inputs set.
+
+    ``p_supply = 0`` makes the control law raise; the shim's own call of ``_sync``
+    fails, and the get must go to PythonFMU, which reports the error.
+    """
+    import ctypes
+
+    u = Counted(fmu)
+    f = u.fmu
+    f.setupExperiment(startTime=0.0)
+    f.enterInitializationMode()
+    f.exitInitializationMode()
+    ok = u.get("v_reg")
+    u.set(p_supply=0.0)
+    get = f.dll["fmi2GetReal"]   # raw: fmpy's wrapper raises before we see the status
+    get.restype = ctypes.c_int
+    status = get(ctypes.c_void_p(f.component), (ctypes.c_uint * 1)(u.vr["v_reg"]),
+                 ctypes.c_size_t(1), (ctypes.c_double * 1)())
+    # fmi2Fatal or fmi2Error: nothing else may be called on the instance now
+    shutil.rmtree(u.dir, ignore_errors=True)
+    return {"ok": ok, "status": int(status), "calls": u.counts(), "messages": u.messages}
+
+
+def example_run(ssd, stop, params=None):
+    """``cosim.simulate`` of a system: every recorded column as a list of floats."""
+    import cosim
+
+    res = cosim.simulate(ssd, stop=stop, params=params)
+    return {name: [float(x) for x in res.data[name]] for name in res.data.dtype.names}

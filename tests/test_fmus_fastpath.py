@@ -1,0 +1,157 @@
+"""The shim's fast path: Real gets and sets served from the unit's value array.
+
+``fmus/shim/shim.c`` answers ``fmi2GetReal`` and ``fmi2SetReal`` of inputs without
+entering PythonFMU, and calls the unit's ``_sync`` itself when the flags in the array
+say outputs are stale (``fmus/base.py``). What must hold, checked here against
+independent numbers: the calls really bypass Python (counted on the unit's class), a
+feedthrough output follows the inputs set last (eqs 1-2 in closed form), a restored FMU
+state and a reset instance are what the fast path reads, an output computation that
+fails is reported by PythonFMU, and whole runs are bit-identical to a build without the
+shim, where every call goes through PythonFMU.
+"""
+from __future__ import annotations
+
+import importlib
+import subprocess
+import sys
+
+import pytest
+from fmpy import read_model_description
+
+from tests import fmu_tasks
+from tests.fresh import ROOT, run_fresh
+
+SYSTEM_UNITS = ("Road", "Tyre", "QuarterCar", "LqrQuarterCar", "PressureController",
+                "PneumaticActuator", "Reservoir", "HalfCarRoll", "LqrHalfCar", "Manoeuvre")
+
+
+@pytest.fixture(scope="module")
+def shim_dir(tmp_path_factory):
+    return fmu_tasks.build_once(tmp_path_factory.getbasetemp())
+
+
+@pytest.fixture(scope="module")
+def plain_dir(tmp_path_factory):
+    out = tmp_path_factory.mktemp("plain")
+    proc = subprocess.run([sys.executable, "-m", "fmus.build", "--out", str(out),
+                           "--no-shim", *SYSTEM_UNITS], cwd=str(ROOT),
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    return out
+
+
+@pytest.fixture(scope="module")
+def runs(shim_dir, plain_dir):
+    return {kind: run_fresh("tests.fastpath_tasks:quarter_car", str(d / "QuarterCar.fmu"))
+            for kind, d in (("shim", shim_dir), ("plain", plain_dir))}
+
+
+def test_real_gets_and_input_sets_do_not_enter_python_with_the_shim(runs):
+    shim, plain = runs["shim"], runs["plain"]
+    # the parameter set goes to PythonFMU in both builds (it rebuilds the model) ...
+    assert shim["after_param"] == plain["after_param"] == {"get_real": 0, "set_real": 1}
+    # ... every later get and input set bypasses Python with the shim
+    for phase in ("after_inputs", "after_steps", "after_state_gets", "after_feedthrough"):
+        assert shim[phase] == {"get_real": 0, "set_real": 1}, phase
+    assert shim["reset_calls"] == {"get_real": 0, "set_real": 0}
+    # without it each of them is a Python call (the counting itself is real)
+    assert plain["after_inputs"]["set_real"] == 2
+    assert plain["after_state_gets"]["get_real"] == 2      # the parameters, the states
+    assert plain["after_feedthrough"] == {"get_real": 4, "set_real": 3}
+
+
+@pytest.mark.parametrize("kind", ["shim", "plain"])
+def test_feedthrough_outputs_follow_the_inputs_set_last(runs, kind):
+    r = runs[kind]
+    p = r["params"]
+    zs, vs, zu, vu, defl, rate = r["states"]
+    assert defl == pytest.approx(zs - zu, rel=1e-12, abs=1e-18)
+    assert rate == pytest.approx(vs - vu, rel=1e-12, abs=1e-18)
+    # eqs (1)-(2) at the state read, with the forces set after it
+    F_tyre, F_act = -800.0, 250.0
+    spring = p["ks"] * (zs - zu) + p["bs"] * (vs - vu)
+    a_s = (-spring + F_act) / p["Ms"]
+    a_u = (spring - F_act + F_tyre) / p["Mu"]
+    assert r["accel"] == pytest.approx([a_s, a_u], rel=1e-12)
+    # the states do not feed through: a set leaves them as they were
+    assert r["states_again"] == r["states"][:4]
+
+
+@pytest.mark.parametrize("kind", ["shim", "plain"])
+def test_a_restored_state_and_a_reset_instance_are_what_a_get_reads(runs, kind, shim_dir):
+    r = runs[kind]
+    assert r["moved"] != r["restored"][:2]
+    assert r["restored"] == r["states"][:4]
+    md = read_model_description(str(shim_dir / "QuarterCar.fmu"))
+    ms_default = float(next(v.start for v in md.modelVariables if v.name == "Ms"))
+    assert ms_default != 400.0
+    assert r["after_reset"] == [0.0, 0.0, ms_default]
+
+
+def test_an_output_that_cannot_be_computed_is_reported_by_pythonfmu(shim_dir):
+    out = run_fresh("tests.fastpath_tasks:failing_sync",
+                    str(shim_dir / "PressureController.fmu"))
+    assert out["ok"] == [pytest.approx(450e3 / 90e3, rel=1e-12)]  # eq (12) inverted, at rest
+    assert out["status"] >= 3                  # fmi2Error or fmi2Fatal
+    assert out["calls"]["get_real"] == 1       # the shim's _sync failed: PythonFMU's get ran
+    assert any("division by zero" in m for _, m in out["messages"])
+
+
+def _ssd(tmp_path, name, fmu_dir):
+    text = (ROOT / "examples" / f"{name}.ssd").read_text()
+    path = tmp_path / f"{name}_{fmu_dir.name}.ssd"
+    path.write_text(text.replace("../build/fmus/", f"{fmu_dir.as_posix()}/"))
+    return path
+
+
+@pytest.mark.parametrize("name", ["quarter_car_pneumatic", "half_car_pneumatic"])
+def test_runs_with_and_without_the_shim_are_bit_identical(tmp_path, shim_dir, plain_dir,
+                                                          name):
+    a = run_fresh("tests.fastpath_tasks:example_run", str(_ssd(tmp_path, name, shim_dir)),
+                  2.0)
+    b = run_fresh("tests.fastpath_tasks:example_run", str(_ssd(tmp_path, name, plain_dir)),
+                  2.0)
+    assert a.keys() == b.keys() and len(a["time"]) == 2001
+    moving = [c for c in a if c != "time" and max(a[c]) != min(a[c])]
+    assert len(moving) > 10
+    assert a == b
+
+
+def _units_with_inputs():
+    """(unit, class) of every unit that has Real inputs (the others have nothing to set)."""
+    from fmus.build import UNITS
+    out = []
+    for unit, module in sorted(UNITS.items()):
+        cls = getattr(importlib.import_module(f"fmus.{module}"), unit)
+        if any(v.causality == "input" and v.type == "Real" for v in cls.VARIABLES):
+            out.append(pytest.param(cls, id=unit))
+    return out
+
+
+@pytest.mark.parametrize("cls", _units_with_inputs())
+def test_outputs_declared_without_inputs_do_not_change_when_inputs_are_set(cls):
+    """The fast path serves such outputs after an input set without recomputing them,
+    which is right only if ``depends`` is truthful: recomputing everything must give
+    the same values, and the feedthrough ones (``compute_feedthrough``) must equal a
+    full recomputation too."""
+    slave = cls(instance_name="t", resources=None)
+    slave.setup_experiment(0.0)
+    slave.exit_initialization_mode()
+    slave.do_step(0.0, 1e-3)
+    inputs = [(vr, v) for vr, v in enumerate(cls.VARIABLES)
+              if v.causality == "input" and v.type == "Real"]
+    outputs = [(vr, v) for vr, v in enumerate(cls.VARIABLES)
+               if v.causality == "output" and v.type == "Real"]
+    out_vrs = [vr for vr, _ in outputs]
+    before = slave.get_real(out_vrs)
+    # every input moved away from its start (each by another amount), in its range
+    slave.set_real([vr for vr, _ in inputs],
+                   [1.1 * v.start + 0.01 * (i + 1) for i, (_, v) in enumerate(inputs)])
+    served = {v.name: slave._reals[vr] for vr, v in outputs if not v.depends}
+    synced = dict(zip([v.name for _, v in outputs], slave.get_real(out_vrs)))
+    slave._dirty = True
+    full = dict(zip([v.name for _, v in outputs], slave.get_real(out_vrs)))
+    assert {n: synced[n] for n in served} == served
+    assert synced == full
+    if any(v.depends for _, v in outputs):   # the inputs set did reach the outputs
+        assert list(synced.values()) != before
