@@ -5,9 +5,10 @@ Set-up reuses the project's SSP reader, connection resolver and dependency sched
 master's work per step: the same micro-ticks, the same components stepping, the same
 batched gets and sets in the same order, the same recorded columns. What it leaves out
 is every layer of the master: per step it is a flat list of tuples, raw
-``fmi2DoStep``/``fmi2GetReal``/``fmi2SetReal`` entry points of
-:class:`fmpy.fmi2.FMU2Slave` on cached ctypes pointers into one NumPy value vector,
-``numpy.take`` to gather inputs, and an inline status check.
+``fmi2DoStep``/``fmi2GetReal``/``fmi2SetReal`` entry points of the library
+:class:`fmpy.fmi2.FMU2Slave` loaded, without ctypes argument conversion
+(``cosim.slave.raw_functions``), on cached ctypes pointers into one NumPy value
+vector, the vector's ``take`` to gather inputs, and an inline status check.
 
 Run as ``python -m benchmarks.minimal_loop SYSTEM.ssd|.ssp --stop 20`` (prints a JSON
 line), or use :func:`run` in a process of its own (PythonFMU FMUs share the
@@ -75,7 +76,9 @@ class MinimalLoop:
         import fmpy
         from fmpy.fmi2 import FMU2Slave
 
-        self.dirs, self.fmus = {}, {}
+        from cosim.slave import raw_functions
+
+        self.dirs, self.fmus, self.raw, self.c = {}, {}, {}, {}
         for name in self.system.components:
             md = self.models[name]
             if md.path not in self.dirs:
@@ -84,6 +87,8 @@ class MinimalLoop:
                             modelIdentifier=md.model_identifier, instanceName=name)
             fmu.instantiate()
             self.fmus[name] = fmu
+            self.raw[name] = raw_functions(fmu.dll)
+            self.c[name] = ctypes.c_void_p(fmu.component)
 
     def _allocate(self):
         self.slot = {}
@@ -108,7 +113,7 @@ class MinimalLoop:
         for type_, names in by_type.items():
             vr = np.array([md.variables[v].value_reference for v in names], dtype=np.uint32)
             buf = np.zeros(len(names), dtype=_NP[type_])
-            fn = fmu._functions[f"fmi2{'Get' if op.kind == 'get' else 'Set'}{_FN[type_]}"]
+            fn = self.raw[op.component][f"fmi2{'Get' if op.kind == 'get' else 'Set'}{_FN[type_]}"]
             src = fac = off = dst = None
             if op.kind == "get":
                 dst = np.array([self.slot[(op.component, v)] for v in names], dtype=np.intp)
@@ -122,7 +127,8 @@ class MinimalLoop:
                 if type_ == "Real" and np.all(fac == 1.0) and np.all(off == 0.0):
                     fac = off = None
             self._keep += [vr, buf]
-            out.append((fn, fmu.component, vr.ctypes.data_as(_UINT), len(names), _ptr(buf),
+            out.append((fn, self.c[op.component], vr.ctypes.data_as(_UINT),
+                        ctypes.c_size_t(len(names)), _ptr(buf),
                         src, buf, fac, off, dst))
         return out
 
@@ -164,12 +170,11 @@ class MinimalLoop:
         phases = []
         for r in range(self.cycle):
             due = [c for c, p in self.period.items() if (r + 1) % p == 0]
-            steppers = [(self.fmus[c]._functions["fmi2DoStep"], self.fmus[c].component,
-                         self.period[c]) for c in due]
+            steppers = [(self.raw[c]["fmi2DoStep"], self.c[c], self.period[c]) for c in due]
             phases.append((steppers, self._ops(set(due))))
         rows = np.empty((round(n) + 1, 1 + len(self.record)))
         rows[0, 0] = 0.0
-        np.take(self.y, self.rec_idx, out=rows[0, 1:])
+        self.y.take(self.rec_idx, out=rows[0, 1:])
         _loop(phases, self.y, rows, self.rec_idx, delta, round(n) * self.ticks_per_step,
               self.ticks_per_step, self.cycle)
         for fmu in self.fmus.values():
@@ -186,11 +191,11 @@ class MinimalLoop:
 
 
 def _exchange(ops, y):
-    take = np.take
+    take = y.take
     for fn, c, vr, n, ptr, src, buf, fac, off, dst in ops:
         if src is not None:
-            take(y, src, out=buf) if fac is None else np.copyto(
-                buf, take(y, src) * fac + off, casting="unsafe")
+            take(src, out=buf) if fac is None else np.copyto(
+                buf, take(src) * fac + off, casting="unsafe")
         if fn(c, vr, n, ptr) > 1:
             raise LoopError(f"{fn.__name__} failed")
         if dst is not None:
@@ -199,18 +204,18 @@ def _exchange(ops, y):
 
 def _loop(phases, y, rows, rec_idx, delta, ticks, per_step, cycle):
     """The hot loop: micro-ticks, steps of the due FMUs, their exchange, the record."""
-    take = np.take
+    take, double = y.take, ctypes.c_double
     for m in range(ticks):
         steppers, ops = phases[m % cycle]
         for do_step, c, p in steppers:
-            if do_step(c, (m + 1 - p) * delta, p * delta, 1) > 1:
+            if do_step(c, double((m + 1 - p) * delta), double(p * delta), 1) > 1:
                 raise LoopError(f"fmi2DoStep failed at t = {(m + 1 - p) * delta:.9g} s")
         for fn, c, vr, n, ptr, src, buf, fac, off, dst in ops:
             if src is not None:
                 if fac is None:
-                    take(y, src, out=buf)
+                    take(src, out=buf)
                 else:
-                    np.copyto(buf, take(y, src) * fac + off, casting="unsafe")
+                    np.copyto(buf, take(src) * fac + off, casting="unsafe")
             if fn(c, vr, n, ptr) > 1:
                 raise LoopError(f"FMI get/set failed at t = {(m + 1) * delta:.9g} s")
             if dst is not None:
@@ -218,7 +223,7 @@ def _loop(phases, y, rows, rec_idx, delta, ticks, per_step, cycle):
         if (m + 1) % per_step == 0:
             row = rows[(m + 1) // per_step]
             row[0] = (m + 1) * delta
-            take(y, rec_idx, out=row[1:])
+            take(rec_idx, out=row[1:])
 
 
 def main(argv=None):

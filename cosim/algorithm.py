@@ -20,6 +20,7 @@ The algorithm never knows who records: it exposes :attr:`columns` and :meth:`sam
 """
 from __future__ import annotations
 
+import ctypes
 import math
 from fractions import Fraction
 
@@ -43,9 +44,9 @@ class _Set:
     def run(self, y):
         for batch, src, fac, off, tmp, fn, args in self.parts:
             if tmp is None:  # Real without transformation: straight into the batch
-                np.take(y, src, out=batch.values)
+                y.take(src, out=batch.values)  # the method: np.take costs 2.5x as much
             else:
-                np.take(y, src, out=tmp)
+                y.take(src, out=tmp)
                 tmp *= fac
                 tmp += off
                 if batch.type == "Real":
@@ -94,11 +95,11 @@ class _Loop:
         self.rtol, self.atol, self.max_iter, self.clock = rtol, atol, max_iter, clock
 
     def run(self, y):
-        np.take(y, self.idx, out=self.prev)
+        y.take(self.idx, out=self.prev)
         for _ in range(self.max_iter):
             for op in self.ops:
                 op.run(y)
-            np.take(y, self.idx, out=self.cur)
+            y.take(self.idx, out=self.cur)
             err = np.abs(self.cur - self.prev) - self.atol - self.rtol * np.abs(self.cur)
             if np.all(err <= 0.0):  # NaN compares False: a diverged loop does not "converge"
                 return
@@ -279,10 +280,20 @@ class FixedStepAlgorithm:
                 f"number{then}")
 
     def _phase(self, r):
-        """What happens at micro-tick ``m`` with ``m % cycle == r``: who steps, what runs."""
+        """What happens at micro-tick ``m`` with ``m % cycle == r``: who steps, what runs.
+
+        ``(steppers, program)``: ``steppers`` are ``(raw fn, instance, check, slave,
+        period)`` (fn None: call ``slave.do_step``), ``program`` the flat form of the
+        compiled operations (:func:`_program`).
+        """
         due = [c for c, p in self.period.items() if (r + 1) % p == 0]
-        steppers = [(self.slaves[c], self.period[c]) for c in due]
-        return steppers, self._compile(self.schedule, set(due), self.algorithm == "jacobi")
+        steppers = []
+        for c in due:
+            slave = self.slaves[c]
+            fn, inst, check = getattr(slave, "raw_step", None) or (None, None, None)
+            steppers.append((fn, inst, check, slave, self.period[c]))
+        return steppers, _program(self._compile(self.schedule, set(due),
+                                                self.algorithm == "jacobi"))
 
     def _set_parameters(self, name, slave, values):
         md = self.models[name]
@@ -304,14 +315,30 @@ class FixedStepAlgorithm:
             return self.time
         end = min((self._tick // self.ticks_per_step + 1) * self.ticks_per_step, self._ticks)
         y, delta, t0, phases, cycle = self.y, self._delta, self.start, self._phases, self._cycle
+        take, double = y.take, _double
         while self._tick < end:
             m = self._tick
-            steppers, ops = phases[m % cycle]
+            steppers, program = phases[m % cycle]
             self.time = t0 + (m + 1) * delta
-            for slave, p in steppers:
-                slave.do_step(t0 + (m + 1 - p) * delta, p * delta)
-            for op in ops:
-                op.run(y)
+            for fn, inst, check, slave, p in steppers:
+                t, h = t0 + (m + 1 - p) * delta, p * delta
+                if fn is None:
+                    slave.do_step(t, h)
+                    continue
+                slave.time = t
+                status = fn(inst, double(t), double(h), 1)
+                if status > _WARNING:
+                    check(status, h)
+            # one flat loop over every get and set of this tick (see _program)
+            for src, values, fn, args, check, what, op in program:
+                if op is not None:
+                    op.run(y)
+                    continue
+                if src is not None:
+                    take(src, out=values)
+                status = fn(*args)
+                if status > _WARNING:
+                    check(status, what)
             self._tick = m + 1
         # at the stop time: bring slower components up to it now. Short of it: the last
         # full communication point is returned (and recorded) on its own, and the
@@ -355,11 +382,39 @@ class FixedStepAlgorithm:
 
     def sample(self, out: np.ndarray) -> np.ndarray:
         """The recorded variables' current values, into ``out``."""
-        return np.take(self.y, self._record_idx, out=out)
+        return self.y.take(self._record_idx, out=out)
 
     def terminate(self):
         for slave in self.slaves.values():
             slave.terminate()
+
+
+def _program(ops):
+    """The compiled operations of a tick as one flat list for :meth:`FixedStepAlgorithm.step`.
+
+    Each entry is ``(src, values, fn, args, check, what, op)``: a raw get
+    (``src`` None) or a plain set (``y.take(src, out=values)``, then the call) of one
+    batch, or, with ``op`` set, an operation run as it is (a loop, a transformed or
+    non-Real exchange, a slave without raw entry points). The same calls in the same
+    order as running the operations, one Python call level less for each.
+    """
+    out = []
+    for op in ops:
+        parts = op.parts if isinstance(op, (_Get, _Set)) else None
+        if isinstance(op, _Get) and all(fn is not None and dst is None
+                                        for _, dst, fn, _ in parts):
+            out += [(None, None, fn, args, b.check, f"fmi2Get{b.type}", None)
+                    for b, _, fn, args in parts]
+        elif isinstance(op, _Set) and all(fn is not None and tmp is None
+                                          for _, _, _, _, tmp, fn, _ in parts):
+            out += [(src, b.values, fn, args, b.check, f"fmi2Set{b.type}", None)
+                    for b, src, _, _, _, fn, args in parts]
+        else:
+            out.append((None, None, None, None, None, None, op))
+    return out
+
+
+_double = ctypes.c_double
 
 
 def _raw(batch, which):

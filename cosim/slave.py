@@ -139,6 +139,31 @@ class Slave(ABC):
         """Free the instance and every resource it holds; safe to call twice."""
 
 
+_double = ctypes.c_double
+#: The FMI 2.0 CS calls made every step, with their result type; their arguments are
+#: passed as ctypes objects (see :func:`raw_functions`).
+HOT_CALLS = ("fmi2GetReal", "fmi2GetInteger", "fmi2GetBoolean", "fmi2SetReal",
+             "fmi2SetInteger", "fmi2SetBoolean", "fmi2DoStep")
+
+
+def raw_functions(dll) -> dict:
+    """The entry points of :data:`HOT_CALLS` of a loaded FMU library, without ``argtypes``.
+
+    fmpy declares ``argtypes`` on its function objects, and ctypes then converts every
+    argument on every call: 0.5 µs of a 0.9 µs ``fmi2GetReal`` here. These are new
+    function objects (``dll[name]``: fmpy's own keep their declarations) returning a C
+    int, to be called with arguments that are ctypes objects already (the instance as
+    ``c_void_p``, counts as ``c_size_t``, times as ``c_double``); a Python int is passed
+    as a C int, which is right only for the ``fmi2Boolean`` flag of ``fmi2DoStep``.
+    """
+    out = {}
+    for name in HOT_CALLS:
+        fn = dll[name]
+        fn.restype = ctypes.c_int
+        out[name] = fn
+    return out
+
+
 class FmpySlave(Slave):
     """An FMI 2.0 co-simulation FMU in this process, over :class:`fmpy.fmi2.FMU2Slave`.
 
@@ -172,13 +197,13 @@ class FmpySlave(Slave):
         except Exception as exc:  # fmpy raises bare Exception for a missing binary
             self._cleanup_dir()
             raise FmuLoadError(f"component {name!r} ({md.path.name}): cannot load: {exc}") from None
-        f = self._fmu._functions
-        self._get = {"Real": f["fmi2GetReal"], "Integer": f["fmi2GetInteger"],
-                     "Enumeration": f["fmi2GetInteger"], "Boolean": f["fmi2GetBoolean"]}
-        self._set = {"Real": f["fmi2SetReal"], "Integer": f["fmi2SetInteger"],
-                     "Enumeration": f["fmi2SetInteger"], "Boolean": f["fmi2SetBoolean"]}
-        self._do_step = f["fmi2DoStep"]
-        self._c = None
+        fn = raw_functions(self._fmu.dll)
+        self._get = {"Real": fn["fmi2GetReal"], "Integer": fn["fmi2GetInteger"],
+                     "Enumeration": fn["fmi2GetInteger"], "Boolean": fn["fmi2GetBoolean"]}
+        self._set = {"Real": fn["fmi2SetReal"], "Integer": fn["fmi2SetInteger"],
+                     "Enumeration": fn["fmi2SetInteger"], "Boolean": fn["fmi2SetBoolean"]}
+        self._do_step = fn["fmi2DoStep"]
+        self._c = None  # the instance as a ctypes.c_void_p, for the raw entry points
         self._instantiated = False
         self._freed = False
         self._fatal = False
@@ -228,8 +253,12 @@ class FmpySlave(Slave):
             reason = f": {_reason(self._messages[-1], self.name)}" if self._messages else ""
             raise SimulationError(f"component {self.name!r}: fmi2Instantiate failed "
                                   f"({exc}){reason}") from None
-        self._c = self._fmu.component
+        self._c = ctypes.c_void_p(self._fmu.component)
         self._instantiated = True
+        #: ``(fn, instance, check)``: ``fn(instance, c_double(t), c_double(h), 1)`` is
+        #: the raw fmi2DoStep (the master sets :attr:`time` first), ``check(status, h)``
+        #: raises on a status above warning, as :meth:`do_step` does
+        self.raw_step = (self._do_step, self._c, self._check_step)
 
     def setup_experiment(self, start, stop=None, tolerance=None) -> None:
         self.time = start
@@ -264,8 +293,8 @@ class FmpySlave(Slave):
     def batch(self, type_, vrs, out=None) -> Batch:
         b = Batch(type_, vrs, out)
         ctype = ctypes.c_double if type_ == "Real" else ctypes.c_int
-        b.handle = (b.vrs.ctypes.data_as(ctypes.POINTER(ctypes.c_uint)), len(b.vrs),
-                    b.values.ctypes.data_as(ctypes.POINTER(ctype)))
+        b.handle = (b.vrs.ctypes.data_as(ctypes.POINTER(ctypes.c_uint)),
+                    ctypes.c_size_t(len(b.vrs)), b.values.ctypes.data_as(ctypes.POINTER(ctype)))
         if self._c is not None:  # the raw entry points need the instance
             b.raw = (self._get[type_], self._set[type_], (self._c,) + b.handle)
             b.check = self._check
@@ -288,9 +317,12 @@ class FmpySlave(Slave):
 
     def do_step(self, t: float, h: float) -> None:
         self.time = t
-        status = self._do_step(self._c, t, h, 1)
+        status = self._do_step(self._c, _double(t), _double(h), 1)
         if status > WARNING:
-            self._check(status, f"fmi2DoStep(h = {h:.9g} s)")
+            self._check_step(status, h)
+
+    def _check_step(self, status: int, h: float) -> None:
+        self._check(status, f"fmi2DoStep(h = {h:.9g} s)")
 
     # -- state -----------------------------------------------------------------------
     def get_state(self):
