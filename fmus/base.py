@@ -348,6 +348,8 @@ class UnitSlave(Fmi2Slave):
             self._stale_inputs = False
 
     def _get(self, type_, vrs):
+        if not vrs:       # nothing asked: the shim's way to have PythonFMU flush the log
+            return []
         self._sync()
         attrs, cast = self._tables()[0][type_], _CAST[type_]
         try:
@@ -427,6 +429,21 @@ class UnitSlave(Fmi2Slave):
             self.log(f"{self.instance_name}: {e}", Fmi2Status.error)
             raise
         return True
+
+    def _fast_step(self, current_time, step_size):
+        """:meth:`do_step` for the shim's fast path, which cannot take an exception.
+
+        Returns None when the step succeeded with nothing logged; else the FMI status to
+        return (ok with messages; fatal for a failed step, as PythonFMU reports every
+        exception), the messages left in the log queue for PythonFMU to deliver.
+        """
+        try:
+            self.do_step(current_time, step_size)
+        except Exception as e:       # noqa: BLE001 (an FMU must not raise into C)
+            if not isinstance(e, ValueError):   # do_step has logged those already
+                self.log(f"{type(e).__name__}: {e}", Fmi2Status.fatal)
+            return int(Fmi2Status.fatal)
+        return int(Fmi2Status.ok) if self.log_queue else None
 
     # -- whole-instance FMU state -----------------------------------------------------
     def _get_fmu_state(self):

@@ -32,7 +32,7 @@ class Counted:
         self.fmu.instantiate(loggingOn=True, callbacks=self._callbacks())
         entry = (Path(self.dir) / "resources" / "slavemodule.txt").read_text().strip()
         cls = getattr(sys.modules[entry], self.md.coSimulation.modelIdentifier)
-        self.calls = {"get_real": 0, "set_real": 0}
+        self.calls = {"get_real": 0, "set_real": 0, "_fast_step": 0}
         for method in self.calls:
             original = getattr(cls, method)
 
@@ -148,3 +148,25 @@ def example_run(ssd, stop, params=None):
 
     res = cosim.simulate(ssd, stop=stop, params=params)
     return {name: [float(x) for x in res.data[name]] for name in res.data.dtype.names}
+
+
+def failing_step(fmu):
+    """A PneumaticActuator stepped with its chamber squeezed to no volume.
+
+    ``defl`` below ``-h0`` makes the step raise the model's one-line error; returns the
+    status of the raw fmi2DoStep and what the host's logger received.
+    """
+    import ctypes
+
+    u = Counted(fmu)
+    f = u.fmu
+    f.setupExperiment(startTime=0.0)
+    f.enterInitializationMode()
+    f.exitInitializationMode()
+    u.set(defl=-0.25)
+    step = f.dll["fmi2DoStep"]
+    step.restype = ctypes.c_int
+    status = step(ctypes.c_void_p(f.component), ctypes.c_double(0.0),
+                  ctypes.c_double(1e-3), 1)
+    shutil.rmtree(u.dir, ignore_errors=True)
+    return {"status": int(status), "messages": u.messages}

@@ -1,13 +1,14 @@
 """The shim's fast path: Real gets and sets served from the unit's value array.
 
 ``fmus/shim/shim.c`` answers ``fmi2GetReal`` and ``fmi2SetReal`` of inputs without
-entering PythonFMU, and calls the unit's ``_sync`` itself when the flags in the array
-say outputs are stale (``fmus/base.py``). What must hold, checked here against
-independent numbers: the calls really bypass Python (counted on the unit's class), a
-feedthrough output follows the inputs set last (eqs 1-2 in closed form), a restored FMU
-state and a reset instance are what the fast path reads, an output computation that
-fails is reported by PythonFMU, and whole runs are bit-identical to a build without the
-shim, where every call goes through PythonFMU.
+entering PythonFMU, calls the unit's ``_sync`` itself when the flags in the array say
+outputs are stale, and steps through the unit's ``_fast_step`` (``fmus/base.py``). What
+must hold, checked here against independent numbers: the calls really bypass PythonFMU
+(counted on the unit's class), a feedthrough output follows the inputs set last (eqs
+1-2 in closed form), a restored FMU state and a reset instance are what the fast path
+reads, an output computation or a step that fails is reported with the model's message,
+and whole runs are bit-identical to a build without the shim, where every call goes
+through PythonFMU.
 """
 from __future__ import annotations
 
@@ -46,18 +47,24 @@ def runs(shim_dir, plain_dir):
             for kind, d in (("shim", shim_dir), ("plain", plain_dir))}
 
 
-def test_real_gets_and_input_sets_do_not_enter_python_with_the_shim(runs):
+def test_real_gets_input_sets_and_steps_bypass_pythonfmu_with_the_shim(runs):
     shim, plain = runs["shim"], runs["plain"]
+
+    def calls(run, phase):
+        return {"get_real": run[phase]["get_real"], "set_real": run[phase]["set_real"],
+                "steps": run[phase]["_fast_step"]}
     # the parameter set goes to PythonFMU in both builds (it rebuilds the model) ...
-    assert shim["after_param"] == plain["after_param"] == {"get_real": 0, "set_real": 1}
-    # ... every later get and input set bypasses Python with the shim
+    assert calls(shim, "after_param") == calls(plain, "after_param") == \
+        {"get_real": 0, "set_real": 1, "steps": 0}
+    # ... every later get and input set bypasses Python, a step calls _fast_step
     for phase in ("after_inputs", "after_steps", "after_state_gets", "after_feedthrough"):
-        assert shim[phase] == {"get_real": 0, "set_real": 1}, phase
-    assert shim["reset_calls"] == {"get_real": 0, "set_real": 0}
+        steps = 0 if phase == "after_inputs" else 20
+        assert calls(shim, phase) == {"get_real": 0, "set_real": 1, "steps": steps}, phase
+    assert shim["reset_calls"] == {"get_real": 0, "set_real": 0, "_fast_step": 0}
     # without it each of them is a Python call (the counting itself is real)
     assert plain["after_inputs"]["set_real"] == 2
     assert plain["after_state_gets"]["get_real"] == 2      # the parameters, the states
-    assert plain["after_feedthrough"] == {"get_real": 4, "set_real": 3}
+    assert calls(plain, "after_feedthrough") == {"get_real": 4, "set_real": 3, "steps": 0}
 
 
 @pytest.mark.parametrize("kind", ["shim", "plain"])
@@ -95,6 +102,16 @@ def test_an_output_that_cannot_be_computed_is_reported_by_pythonfmu(shim_dir):
     assert out["status"] >= 3                  # fmi2Error or fmi2Fatal
     assert out["calls"]["get_real"] == 1       # the shim's _sync failed: PythonFMU's get ran
     assert any("division by zero" in m for _, m in out["messages"])
+
+
+@pytest.mark.parametrize("kind", ["shim", "plain"])
+def test_a_failing_step_is_fatal_with_the_model_message(kind, shim_dir, plain_dir):
+    d = shim_dir if kind == "shim" else plain_dir
+    out = run_fresh("tests.fastpath_tasks:failing_step", str(d / "PneumaticActuator.fmu"))
+    assert out["status"] == 4                  # fmi2Fatal, as PythonFMU gives for a raise
+    # the model's one-line error reached the host's logger, as an error, in both builds
+    assert (3, "inst: PneumaticActuator: chamber volume not positive: defl = -0.25 m "
+               "<= -h0 = -0.1 m") in out["messages"]
 
 
 def _ssd(tmp_path, name, fmu_dir):

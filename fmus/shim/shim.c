@@ -250,7 +250,11 @@ static struct {
     void *(*intern)(const char *);               /* PyUnicode_InternFromString */
     void (*decref)(void *);                      /* Py_DecRef */
     void (*clear_error)(void);                   /* PyErr_Clear */
+    void *(*float_from)(double);                 /* PyFloat_FromDouble */
+    long (*as_long)(void *);                     /* PyLong_AsLong */
+    void *none;                                  /* &_Py_NoneStruct */
     void *sync_name;                             /* "_sync", interned, never freed */
+    void *step_name;                             /* "_fast_step", likewise */
 } py;
 static pthread_once_t py_once = PTHREAD_ONCE_INIT;
 
@@ -263,12 +267,16 @@ static void find_python_api(void)
     py.intern = (void *(*)(const char *))dlsym(RTLD_DEFAULT, "PyUnicode_InternFromString");
     py.decref = (void (*)(void *))dlsym(RTLD_DEFAULT, "Py_DecRef");
     py.clear_error = (void (*)(void))dlsym(RTLD_DEFAULT, "PyErr_Clear");
+    py.float_from = (void *(*)(double))dlsym(RTLD_DEFAULT, "PyFloat_FromDouble");
+    py.as_long = (long (*)(void *))dlsym(RTLD_DEFAULT, "PyLong_AsLong");
+    py.none = dlsym(RTLD_DEFAULT, "_Py_NoneStruct");
     if (py.gil_ensure && py.gil_release && py.call_method && py.intern && py.decref &&
-        py.clear_error) {
+        py.clear_error && py.float_from && py.as_long && py.none) {
         /* from pneusim_fast_register, called by Python (ctypes.PyDLL keeps the GIL;
          * ensuring it again is harmless, and right for any other caller) */
         int gil = py.gil_ensure();
         py.sync_name = py.intern("_sync");
+        py.step_name = py.intern("_fast_step");
         py.gil_release(gil);
     }
 }
@@ -294,6 +302,11 @@ typedef struct {
     fmi2Component real;          /* PythonFMU's instance */
     Fast fast;
 } Instance;
+
+/* The cached entry points of the hot calls (resolve() would look them up each time). */
+static fmi2GetRealTYPE *real_get_real;
+static fmi2SetRealTYPE *real_set_real;
+static fmi2DoStepTYPE *real_do_step;
 
 static __thread Fast pending;    /* set by pneusim_fast_register during instantiation */
 
@@ -341,6 +354,42 @@ static int fast_get(const Fast *f, const fmi2ValueReference vr[], size_t n, fmi2
     return fast_sync(f) && fast_read(f, vr, n, v);
 }
 
+/* fmi2DoStep by calling the unit's _fast_step(t, h) (UnitSlave.do_step with its errors
+ * turned into a status), without PythonFMU's argument building and log handling. It
+ * returns None: done, nothing to log; or an FMI status, the unit's messages waiting in
+ * its log queue: an empty fmi2GetReal through PythonFMU then delivers them to the host's
+ * logger as PythonFMU delivers all messages. 0: not handled here (no fast path). */
+static int fast_step(const Fast *f, fmi2Component real, double t, double h,
+                     fmi2Status *status)
+{
+    if (!f->slave || !py.step_name || !real_get_real)
+        return 0;
+    int gil = py.gil_ensure();
+    void *a = py.float_from(t), *b = py.float_from(h);
+    void *r = (a && b) ? py.call_method(f->slave, py.step_name, a, b, NULL) : NULL;
+    if (a)
+        py.decref(a);
+    if (b)
+        py.decref(b);
+    long code = 0;
+    int flush = 0;
+    if (!r) {            /* _fast_step catches everything: only a broken interpreter */
+        py.clear_error();
+        code = fmi2Fatal;
+    } else {
+        if (r != py.none) {
+            code = py.as_long(r);
+            flush = 1;
+        }
+        py.decref(r);
+    }
+    py.gil_release(gil);
+    if (flush)
+        real_get_real(real, NULL, 0, NULL);
+    *status = (code >= fmi2OK && code <= fmi2Pending) ? (fmi2Status)code : fmi2Fatal;
+    return 1;
+}
+
 static int fast_set(const Fast *f, const fmi2ValueReference vr[], size_t n,
                     const fmi2Real v[])
 {
@@ -376,6 +425,8 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType,
         in->real = fn(instanceName, fmuType, fmuGUID, fmuResourceLocation, functions,
                       visible, loggingOn);
         take_pending(in);
+        if (!real_get_real)  /* fast_step delivers a unit's messages through it */
+            real_get_real = (fmi2GetRealTYPE *)resolve("fmi2GetReal");
         if (!in->real) {
             free(in);
             return NULL;
@@ -402,9 +453,6 @@ void fmi2FreeInstance(fmi2Component c)
 
 #define REAL(c) (((Instance *)(c))->real)
 
-/* The cached entry points of the hot calls (resolve() would look them up each time). */
-static fmi2GetRealTYPE *real_get_real;
-static fmi2SetRealTYPE *real_set_real;
 
 fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n,
                        fmi2Real v[])
@@ -428,6 +476,18 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n,
     if (!real_set_real && !(real_set_real = (fmi2SetRealTYPE *)resolve("fmi2SetReal")))
         return fmi2Error;
     return real_set_real(REAL(c), vr, n, v);
+}
+
+fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noPrior)
+{
+    if (!c)
+        return fmi2Error;
+    fmi2Status status;
+    if (fast_step(&((Instance *)c)->fast, REAL(c), t, h, &status))
+        return status;
+    if (!real_do_step && !(real_do_step = (fmi2DoStepTYPE *)resolve("fmi2DoStep")))
+        return fmi2Error;
+    return real_do_step(REAL(c), t, h, noPrior);
 }
 
 fmi2Status fmi2Reset(fmi2Component c)
@@ -494,8 +554,6 @@ FORWARD(fmi2SetRealInputDerivatives,
 FORWARD(fmi2GetRealOutputDerivatives,
         (fmi2Component c, VRs vr, size_t n, const fmi2Integer order[], fmi2Real v[]),
         (REAL(c), vr, n, order, v))
-FORWARD(fmi2DoStep, (fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noPrior),
-        (REAL(c), t, h, noPrior))
 FORWARD(fmi2CancelStep, (fmi2Component c), (REAL(c)))
 FORWARD(fmi2GetStatus, (fmi2Component c, const fmi2StatusKind s, fmi2Status *v), (REAL(c), s, v))
 FORWARD(fmi2GetRealStatus, (fmi2Component c, const fmi2StatusKind s, fmi2Real *v), (REAL(c), s, v))
