@@ -20,8 +20,12 @@ from __future__ import annotations
 import argparse
 import hashlib
 import importlib
+import json
+import os
 import re
+import subprocess
 import sys
+import tempfile
 import uuid
 import zipfile
 from pathlib import Path
@@ -176,12 +180,59 @@ def snake(name):
     return re.sub(r"(?<!^)(?=[A-Z])", "_", name).lower()
 
 
+_COMPILE = r"""
+import json, pathlib, py_compile, sys
+root = pathlib.Path(sys.argv[1])
+for name in json.loads(sys.stdin.read()):
+    src = root / name
+    py_compile.compile(str(src), cfile=str(root / (name + "c")), dfile=name, doraise=True,
+                       invalidation_mode=py_compile.PycInvalidationMode.CHECKED_HASH)
+"""
+
+
+def bytecode(entries):
+    """``{arcname of .pyc: bytes}`` for every ``.py`` of ``entries``, checked-hash pycs.
+
+    Without them every process compiles the bundled modules again when it instantiates
+    an FMU (its extracted directory is new): about 0.1 s for the pneumatic quarter car's
+    seven FMUs. A checked-hash pyc (PEP 552) carries a hash of its source instead of a
+    timestamp, so it is used only while it matches the source beside it, whatever the
+    extraction did to the files' times, and an interpreter of another version ignores
+    it (its cache tag is in the name). Compiled in a child with ``PYTHONHASHSEED=0``:
+    set constants are marshalled in hash order, and the FMU must be the same bytes on
+    every build.
+    """
+    sources = {n: d for n, d in entries.items() if n.endswith(".py")}
+    tag = sys.implementation.cache_tag
+    if not sources or tag is None:
+        return {}
+    with tempfile.TemporaryDirectory(prefix="pneusim_pyc_") as tmp:
+        root = Path(tmp)
+        for name, data in sources.items():
+            (root / name).parent.mkdir(parents=True, exist_ok=True)
+            (root / name).write_bytes(data)
+        env = dict(os.environ, PYTHONHASHSEED="0", PYTHONDONTWRITEBYTECODE="1")
+        proc = subprocess.run([sys.executable, "-c", _COMPILE, str(root)], env=env,
+                              input=json.dumps(sorted(sources)), capture_output=True,
+                              text=True)
+        if proc.returncode != 0:
+            raise BuildError(f"compiling the bundled sources failed: "
+                             f"{proc.stderr.strip().splitlines()[-1:]}")
+        out = {}
+        for name in sources:
+            folder, _, file = name.rpartition("/")
+            out[f"{folder}/__pycache__/{file[:-3]}.{tag}.pyc"] = \
+                (root / (name + "c")).read_bytes()
+        return out
+
+
 def build_unit(name, out_dir, files, h, binaries=None):
     """Build the FMU of unit ``name`` into ``out_dir``; return its path.
 
     ``h`` is the sources hash. The package is ``pneusim_<h>_<unit>``: one per FMU, so an
     FMU never imports a module from another FMU's directory (which its host may have
-    deleted after unloading it).
+    deleted after unloading it). Its modules travel with their bytecode
+    (:func:`bytecode`).
     """
     if f"fmus/{UNITS[name]}.py" not in files:
         raise BuildError(f"fmus/{UNITS[name]}.py is missing (unit {name})")
@@ -195,6 +246,7 @@ def build_unit(name, out_dir, files, h, binaries=None):
     entries[f"resources/{entry}.py"] = entry_module(package, UNITS[name], name)
     entries["resources/slavemodule.txt"] = entry.encode()
     entries["modelDescription.xml"] = model_description(cls, name, guid)
+    entries.update(bytecode(entries))
     return pack_fmu(Path(out_dir) / f"{name}.fmu", name, entries, binaries)
 
 

@@ -296,3 +296,36 @@ def run_ssd(ssd, params, stop=0.01):
         return "ok", {c: [float(x) for x in res[c]] for c in res.columns}
     except CosimError as exc:
         return "error", str(exc)
+
+
+def compiled_on_instantiate(fmu):
+    """Instantiate ``fmu`` and report which of its bundled modules Python compiled.
+
+    Counts ``SourceLoader.source_to_code`` calls (what an import does when no valid
+    bytecode is found) on files inside the extracted FMU, and the modules imported
+    from it.
+    """
+    import importlib._bootstrap_external as bootstrap
+    import sys
+
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+
+    d = str(extract(str(fmu)))
+    compiled = []
+    original = bootstrap.SourceLoader.source_to_code
+
+    def counting(self, data, path, **kwargs):
+        if str(path).startswith(d):
+            compiled.append(str(path)[len(d):])
+        return original(self, data, path, **kwargs)
+    bootstrap.SourceLoader.source_to_code = counting
+    md = read_model_description(d)
+    f = FMU2Slave(guid=md.guid, unzipDirectory=d,
+                  modelIdentifier=md.coSimulation.modelIdentifier, instanceName="x")
+    f.instantiate()
+    imported = [m for m in sys.modules.values()
+                if str(getattr(m, "__file__", "") or "").startswith(d)]
+    f.freeInstance()
+    shutil.rmtree(d, ignore_errors=True)
+    return {"compiled": compiled, "imported": len(imported)}

@@ -8,6 +8,7 @@ from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
 from tests import fmu_tasks
+from tests.fresh import run_fresh
 
 # docs/interfaces.md, the contract: unit -> {variable: (causality, unit)}.
 CONTRACT = {
@@ -134,9 +135,14 @@ def test_bundle_has_no_top_level_models_or_fmus(fmu_dir):
         with zipfile.ZipFile(fmu_dir / f"{unit}.fmu") as zf:
             names = zf.namelist()
             tops = {n.split("/")[1] for n in names if n.startswith("resources/")}
-            assert tops <= {"pythonfmu", "requirements.txt", "slavemodule.txt"} | {
+            assert tops <= {"pythonfmu", "requirements.txt", "slavemodule.txt",
+                            "__pycache__"} | {
                 t for t in tops if re.fullmatch(r"pneusim_[0-9a-f]{10}_[a-z_]+(_fmu\.py)?", t)}
             assert not {"models", "fmus"} & tops
+            # the top-level bytecode is the entry module's, nothing importable as models
+            cached = [n.split("/")[2] for n in names if n.startswith("resources/__pycache__/")]
+            assert len(cached) == 1
+            assert re.fullmatch(r"pneusim_[0-9a-f]{10}_[a-z_]+_fmu\.[\w-]+\.pyc", cached[0])
             for n in names:
                 if n.endswith(".py") and "/fmus/" in n:
                     text = zf.read(n).decode()
@@ -152,6 +158,33 @@ def test_two_builds_are_byte_identical(fmu_dir, tmp_path):
         assert p.read_bytes() == (fmu_dir / p.name).read_bytes(), p.name
     guids = {_md(fmu_dir, u).guid for u in CONTRACT}
     assert len(guids) == len(CONTRACT)
+
+
+def test_every_bundled_module_travels_with_its_checked_hash_bytecode(fmu_dir):
+    """PEP 552: flags 0b11 (hash-based, checked), then the source's hash, for this
+    interpreter's cache tag, beside every .py of the bundle."""
+    import importlib.util
+    import sys
+
+    tag = sys.implementation.cache_tag
+    for fmu in sorted(fmu_dir.glob("*.fmu")):
+        with zipfile.ZipFile(fmu) as zf:
+            names = set(zf.namelist())
+            sources = [n for n in names if n.endswith(".py")]
+            assert len(sources) > 20, fmu.name
+            for n in sources:
+                folder, _, file = n.rpartition("/")
+                pyc = zf.read(f"{folder}/__pycache__/{file[:-3]}.{tag}.pyc")
+                assert pyc[:4] == importlib.util.MAGIC_NUMBER, n
+                assert int.from_bytes(pyc[4:8], "little") == 0b11, n
+                assert pyc[8:16] == importlib.util.source_hash(zf.read(n)), n
+
+
+def test_an_instantiated_fmu_compiles_none_of_its_modules(fmu_dir):
+    compiled = run_fresh("tests.fmu_tasks:compiled_on_instantiate",
+                         str(fmu_dir / "QuarterCar.fmu"))
+    assert compiled["imported"] > 10        # its models and runtime came from the bundle
+    assert compiled["compiled"] == []
 
 
 def test_sources_hash_and_import_rewrite():
