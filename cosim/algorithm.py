@@ -26,6 +26,7 @@ from fractions import Fraction
 
 import numpy as np
 
+from . import fastloop
 from . import graph as graphmod
 from .errors import SimulationError, SystemDescriptionError
 from .slave import DTYPES, WARNING as _WARNING
@@ -132,12 +133,16 @@ class FixedStepAlgorithm:
     """
 
     def __init__(self, slaves, models, connections, step, *, rates=None,
-                 algorithm="gauss-seidel", record=None, rtol=1e-10, atol=1e-12, max_iter=100):
+                 algorithm="gauss-seidel", record=None, rtol=1e-10, atol=1e-12, max_iter=100,
+                 fast=True):
         if algorithm not in ALGORITHMS:
             raise SystemDescriptionError(f"algorithm {algorithm!r}: expected one of {', '.join(ALGORITHMS)}")
         if not step > 0:
             raise SystemDescriptionError(f"step {step!r}: must be positive")
         self.slaves, self.models, self.algorithm = slaves, models, algorithm
+        #: run the micro-ticks in C where every call of a phase is a raw one (fastloop)
+        self.fast = fast
+        self.compiled = None
         self.step_size = float(step)
         self._tol = (rtol, atol, max_iter)
         self._connections = [c for c in connections if c.start[0] and c.end[0]]
@@ -262,6 +267,8 @@ class FixedStepAlgorithm:
         self._refuse_non_finite_inputs()
         self._full = self._compile(self.schedule, set(self.slaves), self.algorithm == "jacobi")
         self._phases = [self._phase(r) for r in range(self._cycle)]
+        #: the phases in C (cosim.fastloop), or None: the Python loop of step() runs them
+        self.compiled = fastloop.CompiledTicks.of(self._phases, self.y) if self.fast else None
         self.done = False
 
     def _refuse_non_finite_inputs(self, then=""):
@@ -315,6 +322,13 @@ class FixedStepAlgorithm:
             return self.time
         end = min((self._tick // self.ticks_per_step + 1) * self.ticks_per_step, self._ticks)
         y, delta, t0, phases, cycle = self.y, self._delta, self.start, self._phases, self._cycle
+        if self.compiled is not None:
+            self._tick, self.time, failure = self.compiled.run(self._tick, end, cycle, t0,
+                                                               delta)
+            if failure is not None:
+                self._raise_failure(*failure)
+            self._tell_slave_times(self._tick)
+            end = self._tick  # nothing left for the loop below
         take, double = y.take, _double
         while self._tick < end:
             m = self._tick
@@ -330,7 +344,7 @@ class FixedStepAlgorithm:
                 if status > _WARNING:
                     check(status, h)
             # one flat loop over every get and set of this tick (see _program)
-            for src, values, fn, args, check, what, op in program:
+            for src, dst, values, fn, args, check, what, op in program:
                 if op is not None:
                     op.run(y)
                     continue
@@ -339,6 +353,8 @@ class FixedStepAlgorithm:
                 status = fn(*args)
                 if status > _WARNING:
                     check(status, what)
+                if dst is not None:
+                    y[dst] = values
             self._tick = m + 1
         # at the stop time: bring slower components up to it now. Short of it: the last
         # full communication point is returned (and recorded) on its own, and the
@@ -346,6 +362,29 @@ class FixedStepAlgorithm:
         if self._tick == self._ticks and self.stop - self.time <= _tolerance(t0, self.stop, delta):
             self._finish()
         return self.time
+
+    def _raise_failure(self, tick, kind, index, status):
+        """Raise what the Python loop would have raised for the call the C loop reports."""
+        steppers, program = self._phases[tick % self._cycle]
+        self.time = self.start + (tick + 1) * self._delta
+        self._tell_slave_times(tick + 1)  # the steps of the failing tick were made
+        if kind == 1:
+            _fn, _inst, check, slave, p = steppers[index]
+            slave.time = self.start + (tick + 1 - p) * self._delta
+            check(status, p * self._delta)
+        else:
+            _src, _dst, _values, _fn, _args, check, what, _op = program[index]
+            check(status, what)
+        raise SimulationError(f"an FMI call failed at t = {self.time:.9g} s (status {status})")
+
+    def _tell_slave_times(self, done):
+        """Each slave's last communication point after ``done`` micro-ticks, as the
+        Python loop leaves it (the time in an error message)."""
+        t0, delta = self.start, self._delta
+        for c, p in self.period.items():
+            k = (done // p) * p
+            if k:
+                self.slaves[c].time = t0 + (k - p) * delta
 
     def _behind(self):
         """(slave, last communication point) of the components not yet at the stop time."""
@@ -392,25 +431,26 @@ class FixedStepAlgorithm:
 def _program(ops):
     """The compiled operations of a tick as one flat list for :meth:`FixedStepAlgorithm.step`.
 
-    Each entry is ``(src, values, fn, args, check, what, op)``: a raw get
-    (``src`` None) or a plain set (``y.take(src, out=values)``, then the call) of one
-    batch, or, with ``op`` set, an operation run as it is (a loop, a transformed or
-    non-Real exchange, a slave without raw entry points). The same calls in the same
-    order as running the operations, one Python call level less for each.
+    Each entry is ``(src, dst, values, fn, args, check, what, op)``: a raw get of one
+    batch (``src`` None; ``dst`` the slots of ``y`` a non-Real batch is copied to after
+    the call, None for Reals, got straight into ``y``), a plain set of Reals
+    (``y.take(src, out=values)``, then the call), or, with ``op`` set, an operation run
+    as it is (a loop, a transformed or non-Real set, a slave without raw entry points).
+    The same calls in the same order as running the operations, one Python call level
+    less for each.
     """
     out = []
     for op in ops:
         parts = op.parts if isinstance(op, (_Get, _Set)) else None
-        if isinstance(op, _Get) and all(fn is not None and dst is None
-                                        for _, dst, fn, _ in parts):
-            out += [(None, None, fn, args, b.check, f"fmi2Get{b.type}", None)
-                    for b, _, fn, args in parts]
+        if isinstance(op, _Get) and all(fn is not None for _, _, fn, _ in parts):
+            out += [(None, dst, b.values, fn, args, b.check, f"fmi2Get{b.type}", None)
+                    for b, dst, fn, args in parts]
         elif isinstance(op, _Set) and all(fn is not None and tmp is None
                                           for _, _, _, _, tmp, fn, _ in parts):
-            out += [(src, b.values, fn, args, b.check, f"fmi2Set{b.type}", None)
+            out += [(src, None, b.values, fn, args, b.check, f"fmi2Set{b.type}", None)
                     for b, src, _, _, _, fn, args in parts]
         else:
-            out.append((None, None, None, None, None, None, op))
+            out.append((None, None, None, None, None, None, None, op))
     return out
 
 

@@ -46,6 +46,7 @@ from pathlib import Path
 from lxml import etree
 
 from .errors import SystemDescriptionError
+from .fastloop import cache_dir
 from .system import Component, Connection, Connector, LinearTransformation, System, Unit
 
 SSD_NS = "http://ssp-standard.org/SSP1/SystemStructureDescription"
@@ -163,7 +164,7 @@ def _short(message: str) -> str:
 def _extract(archive: Path) -> Path:
     """Extract an .ssp once into a cache directory named by its content hash."""
     digest = hashlib.sha256(archive.read_bytes()).hexdigest()[:16]
-    cache = Path(os.environ.get("COSIM_CACHE", Path(tempfile.gettempdir()) / f"cosim-{os.getuid()}"))
+    cache = cache_dir()
     target = cache / "ssp" / f"{archive.stem}-{digest}"
     if (target / SSD_IN_SSP).is_file():
         return target

@@ -1,6 +1,6 @@
 """Build time: the reproducible build of every unit FMU.
 
-Each FMU bundles ``models/`` and the ``fmus`` runtime modules under a package
+Each FMU bundles the modules of ``models/`` and ``fmus/`` its unit imports under a package
 ``pneusim_<hash>_<unit>`` (hash: first 10 hex of a sha256 over the bundled sources,
 sorted by path; unit: the FMU name in snake case), with the ``from models``/``from fmus``
 import lines rewritten to it, and an entry module ``pneusim_<hash>_<unit>_fmu`` for the
@@ -18,6 +18,7 @@ Usage: ``python -m fmus.build --out DIR`` or :func:`build_all`.
 from __future__ import annotations
 
 import argparse
+import ast
 import hashlib
 import importlib
 import json
@@ -100,6 +101,40 @@ def rewrite_imports(text, package, path="<source>"):
                              f" or with 'as', so the bundle can rename the package")
         return f"{m[1]}import {package}.{m[2]}{m[3]}"
     return _IMPORT.sub(_import, text)
+
+
+def imported_closure(files, start):
+    """The paths of ``files`` that module ``start`` imports, transitively.
+
+    Read from the sources (``ast``): relative imports within ``models/``, and
+    ``from models``/``from fmus`` (and ``import models.x as y``) anywhere, also inside
+    functions; ``from models import half_car`` names the module ``models/half_car.py``.
+    The two package ``__init__`` files always come along. An FMU bundles only these:
+    every file is extracted, and later removed, in every process that loads the FMU.
+    """
+    todo, seen = [start], set()
+    while todo:
+        path = todo.pop()
+        if path in seen or path not in files:
+            continue
+        seen.add(path)
+        package = path.split("/")[0]
+        for node in ast.walk(ast.parse(files[path], filename=path)):
+            if isinstance(node, ast.ImportFrom):
+                if node.level == 1:
+                    parts = [package] + ([node.module] if node.module else [])
+                elif node.level == 0 and (node.module or "").split(".")[0] in ("models",
+                                                                              "fmus"):
+                    parts = node.module.split(".")
+                else:
+                    continue
+                base = "/".join(parts)
+                todo.append(f"{base}.py")
+                todo += [f"{base}/{a.name}.py" for a in node.names]
+            elif isinstance(node, ast.Import):
+                todo += [a.name.replace(".", "/") + ".py" for a in node.names
+                         if a.name.split(".")[0] in ("models", "fmus")]
+    return seen | ({"models/__init__.py", "fmus/__init__.py"} & set(files))
 
 
 def bundle(files, package):
@@ -241,7 +276,8 @@ def build_unit(name, out_dir, files, h, binaries=None):
     probe = model_description(cls, name, guid="{}")
     guid = "{%s}" % uuid.uuid5(_GUID_NAMESPACE, f"{h}:{name}:" +
                                hashlib.sha256(probe).hexdigest())
-    entries = bundle(files, package)
+    needed = imported_closure(files, f"fmus/{UNITS[name]}.py")
+    entries = bundle({p: d for p, d in files.items() if p in needed}, package)
     entry = f"{package}_fmu"
     entries[f"resources/{entry}.py"] = entry_module(package, UNITS[name], name)
     entries["resources/slavemodule.txt"] = entry.encode()

@@ -171,7 +171,7 @@ def test_every_bundled_module_travels_with_its_checked_hash_bytecode(fmu_dir):
         with zipfile.ZipFile(fmu) as zf:
             names = set(zf.namelist())
             sources = [n for n in names if n.endswith(".py")]
-            assert len(sources) > 20, fmu.name
+            assert any(n.endswith("/fmus/base.py") for n in sources), fmu.name
             for n in sources:
                 folder, _, file = n.rpartition("/")
                 pyc = zf.read(f"{folder}/__pycache__/{file[:-3]}.{tag}.pyc")

@@ -6,7 +6,8 @@ Outputs (PythonFMU getters, so they follow the inputs at once where they should)
 - ``x``: ``x += u * h`` per step (no feedthrough; exact for an input held over the step),
 - ``n_steps`` (Integer), ``last_h`` (s): how it was stepped,
 - ``positive`` (Boolean): ``u > 0``, with feedthrough.
-A step that would end after ``fail_at`` returns an error (to test the master's handling).
+A step that would end after ``fail_at`` returns an error, and a get of ``y`` at or after
+``fail_get_at`` raises (to test the master's handling of both).
 """
 from xml.etree.ElementTree import Element
 
@@ -20,13 +21,14 @@ class CosimTestBlock(Fmi2Slave):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         self.a, self.b, self.slope, self.ramp0, self.fail_at = 1.0, 0.0, 1.0, 0.0, 1e300
+        self.fail_get_at = 1e300
         self.u, self.x, self.t, self.n_steps, self.last_h = 0.0, 0.0, 0.0, 0, 0.0
-        for name in ("a", "b", "slope", "ramp0", "fail_at"):
+        for name in ("a", "b", "slope", "ramp0", "fail_at", "fail_get_at"):
             self.register_variable(Real(name, causality=Fmi2Causality.parameter,
                                         variability=Fmi2Variability.tunable))
         self.register_variable(Real("u", causality=Fmi2Causality.input))
         self.register_variable(Real("y", causality=Fmi2Causality.output,
-                                    getter=lambda: self.a * self.u + self.b))
+                                    getter=self._y))
         self.register_variable(Boolean("positive", causality=Fmi2Causality.output,
                                        getter=lambda: self.u > 0))
         self.register_variable(Real("ramp", causality=Fmi2Causality.output,
@@ -34,6 +36,11 @@ class CosimTestBlock(Fmi2Slave):
         self.register_variable(Real("x", causality=Fmi2Causality.output))
         self.register_variable(Integer("n_steps", causality=Fmi2Causality.output))
         self.register_variable(Real("last_h", causality=Fmi2Causality.output))
+
+    def _y(self):
+        if self.t >= self.fail_get_at - 1e-12:
+            raise ValueError(f"CosimTestBlock: y asked at t = {self.t:g} s")
+        return self.a * self.u + self.b
 
     def setup_experiment(self, start_time, stop_time, tolerance):
         self.t = start_time

@@ -1,0 +1,97 @@
+/*
+ * The master's inner loop in C: the micro-ticks of one base step of
+ * cosim.algorithm.FixedStepAlgorithm, for phases made only of raw FMI calls.
+ *
+ * Per micro-tick m (phase m % cycle): every component due steps with
+ * fmi2DoStep(t0 + (m + 1 - p) delta, p delta), then the tick's gets and sets run in
+ * schedule order, a set gathering its values from the master's vector y first, an
+ * Integer or Boolean get copying its values to their slots of y after. These
+ * are the calls, in the order, with the arithmetic, of the Python loop in algorithm.py
+ * (which runs whatever this cannot: loops, unit conversions, non-Real sets,
+ * instrumented slaves). A status above fmi2Warning stops the loop and is reported with
+ * where it happened, for the Python side to raise the same error the Python loop would.
+ * Built and loaded by cosim/fastloop.py through ctypes; no Python API is used here.
+ */
+#include <stddef.h>
+#include <stdint.h>
+
+typedef int (*step_fn)(void *c, double t, double h, int no_set_prior_state);
+typedef int (*xfer_fn)(void *c, const unsigned int *vr, size_t n, void *values);
+
+typedef struct {
+    step_fn fn;
+    void *c;
+    long long period;          /* micro-ticks */
+} Stepper;
+
+typedef struct {
+    xfer_fn fn;
+    void *c;
+    const unsigned int *vr;
+    size_t n;
+    void *values;              /* a Real get: its slots of y; else the batch's buffer */
+    const intptr_t *src;       /* a set of Reals: the slots of y to gather; else NULL */
+    const intptr_t *dst;       /* an Integer/Boolean get: the slots of y it goes to */
+} Xfer;
+
+typedef struct {
+    const Stepper *steppers;
+    size_t n_steppers;
+    const Xfer *xfers;
+    size_t n_xfers;
+} Phase;
+
+typedef struct {
+    long long tick;            /* micro-tick at which the call failed */
+    long long kind;            /* 1: a step, 2: a get or set */
+    long long index;           /* which stepper or transfer of that tick's phase */
+    long long status;          /* the FMI status it returned */
+} Failure;
+
+#define WARNING 1
+
+/* Run micro-ticks *tick .. end - 1; return 0, or -1 with *failure filled in (*tick is
+ * then the failing tick). *time is the last communication point reached. */
+int pneusim_run_ticks(const Phase *phases, long long cycle, double *y, long long *tick,
+                      long long end, double t0, double delta, double *time,
+                      Failure *failure)
+{
+    for (long long m = *tick; m < end; m++) {
+        const Phase *ph = &phases[m % cycle];
+        *time = t0 + (double)(m + 1) * delta;
+        for (size_t i = 0; i < ph->n_steppers; i++) {
+            const Stepper *s = &ph->steppers[i];
+            double t = t0 + (double)(m + 1 - s->period) * delta;
+            double h = (double)s->period * delta;
+            int status = s->fn(s->c, t, h, 1);
+            if (status > WARNING) {
+                *tick = m;
+                failure->tick = m;
+                failure->kind = 1;
+                failure->index = (long long)i;
+                failure->status = status;
+                return -1;
+            }
+        }
+        for (size_t i = 0; i < ph->n_xfers; i++) {
+            const Xfer *x = &ph->xfers[i];
+            if (x->src)
+                for (size_t k = 0; k < x->n; k++)
+                    ((double *)x->values)[k] = y[x->src[k]];
+            int status = x->fn(x->c, x->vr, x->n, x->values);
+            if (status > WARNING) {
+                *tick = m;
+                failure->tick = m;
+                failure->kind = 2;
+                failure->index = (long long)i;
+                failure->status = status;
+                return -1;
+            }
+            if (x->dst)  /* fmi2Integer and fmi2Boolean are C ints */
+                for (size_t k = 0; k < x->n; k++)
+                    y[x->dst[k]] = (double)((const int *)x->values)[k];
+        }
+    }
+    *tick = end;
+    return 0;
+}

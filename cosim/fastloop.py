@@ -1,0 +1,178 @@
+"""The master's inner loop in C, for ticks made only of raw FMI calls (``fastloop.c``).
+
+:class:`cosim.algorithm.FixedStepAlgorithm` runs a base step's micro-ticks in Python,
+or, when every phase is nothing but raw ``fmi2DoStep``/``fmi2GetReal``/``fmi2SetReal``
+calls on FMUs loaded through ctypes (what :class:`cosim.slave.FmpySlave` gives), hands
+them to :func:`pneusim_run_ticks` in C: the same calls in the same order with the same
+arithmetic, without the 1 µs of Python around each of the 23 calls per step of the
+pneumatic quarter car. A failing call comes back with where it happened, and the Python
+side raises the error the Python loop would have raised.
+
+The C source is compiled on first use with the system's C compiler (``$CC`` or gcc)
+into the cache directory (``$COSIM_CACHE``, else ``<tmp>/cosim-<uid>``), named by the
+hash of the source and of this interpreter's ABI, so it is built once per machine.
+Without a compiler, or with ``COSIM_FASTLOOP=0``, the Python loop runs: the results are
+the same to the last bit (``tests/test_fastloop.py``), only slower.
+"""
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+SOURCE = Path(__file__).with_name("fastloop.c")
+_lib = None
+_tried = False
+
+
+class _Stepper(ctypes.Structure):
+    _fields_ = [("fn", ctypes.c_void_p), ("c", ctypes.c_void_p), ("period", ctypes.c_longlong)]
+
+
+class _Xfer(ctypes.Structure):
+    _fields_ = [("fn", ctypes.c_void_p), ("c", ctypes.c_void_p), ("vr", ctypes.c_void_p),
+                ("n", ctypes.c_size_t), ("values", ctypes.c_void_p), ("src", ctypes.c_void_p),
+                ("dst", ctypes.c_void_p)]
+
+
+class _Phase(ctypes.Structure):
+    _fields_ = [("steppers", ctypes.POINTER(_Stepper)), ("n_steppers", ctypes.c_size_t),
+                ("xfers", ctypes.POINTER(_Xfer)), ("n_xfers", ctypes.c_size_t)]
+
+
+class _Failure(ctypes.Structure):
+    _fields_ = [("tick", ctypes.c_longlong), ("kind", ctypes.c_longlong),
+                ("index", ctypes.c_longlong), ("status", ctypes.c_longlong)]
+
+
+def cache_dir() -> Path:
+    """Where the compiled loop (and extracted .ssp archives) are kept."""
+    return Path(os.environ.get("COSIM_CACHE",
+                               Path(tempfile.gettempdir()) / f"cosim-{os.getuid()}"))
+
+
+def library():
+    """The loaded C loop, compiling it on first use; None if it cannot be had."""
+    global _lib, _tried
+    if _tried:
+        return _lib
+    _tried = True
+    if os.environ.get("COSIM_FASTLOOP", "1") == "0" or not sys.platform.startswith("linux"):
+        return None
+    source = SOURCE.read_bytes()
+    key = hashlib.sha256(source + sys.implementation.cache_tag.encode()
+                         + os.uname().machine.encode()).hexdigest()[:16]
+    so = cache_dir() / f"fastloop-{key}.so"
+    if not so.exists() and not _compile(so):
+        return None
+    try:
+        lib = ctypes.PyDLL(str(so))  # PyDLL: the GIL stays held (PythonFMU takes it anyway)
+    except OSError:
+        return None
+    fn = lib.pneusim_run_ticks
+    fn.restype = ctypes.c_int
+    fn.argtypes = (ctypes.POINTER(_Phase), ctypes.c_longlong, ctypes.c_void_p,
+                   ctypes.POINTER(ctypes.c_longlong), ctypes.c_longlong, ctypes.c_double,
+                   ctypes.c_double, ctypes.POINTER(ctypes.c_double),
+                   ctypes.POINTER(_Failure))
+    _lib = lib
+    return _lib
+
+
+def _compile(so: Path) -> bool:
+    cc = shutil.which(os.environ.get("CC", "gcc"))
+    if cc is None:
+        return False
+    so.parent.mkdir(parents=True, exist_ok=True)
+    tmp = so.with_name(f"{so.name}.{os.getpid()}.tmp")
+    proc = subprocess.run([cc, "-shared", "-fPIC", "-O2", "-o", str(tmp), str(SOURCE)],
+                          capture_output=True, text=True)
+    if proc.returncode != 0:
+        tmp.unlink(missing_ok=True)
+        return False
+    os.replace(tmp, so)  # atomic: a concurrent process sees the whole library or none
+    return True
+
+
+def _address(fn) -> int | None:
+    """The C address of a ctypes function object; None for anything else (a wrapper)."""
+    if not isinstance(fn, ctypes._CFuncPtr):
+        return None
+    return ctypes.cast(fn, ctypes.c_void_p).value
+
+
+class CompiledTicks:
+    """The phases of an algorithm in C structures, and the call that runs them.
+
+    Build with :meth:`of`, which returns None when some phase is not made only of raw
+    calls the C loop can make.
+    """
+
+    def __init__(self, lib, phases, y):
+        self._fn = lib.pneusim_run_ticks
+        self._keep = [y]           # every array whose address the structures hold
+        self._phases = (_Phase * len(phases))()
+        for ph, (steppers, xfers) in zip(self._phases, phases):
+            s_arr = (_Stepper * max(1, len(steppers)))(*steppers)
+            x_arr = (_Xfer * max(1, len(xfers)))(*xfers)
+            self._keep += [s_arr, x_arr]
+            ph.steppers, ph.n_steppers = s_arr, len(steppers)
+            ph.xfers, ph.n_xfers = x_arr, len(xfers)
+        self._y = y.ctypes.data
+        self._tick = ctypes.c_longlong(0)
+        self._time = ctypes.c_double(0.0)
+        self._failure = _Failure()
+
+    @classmethod
+    def of(cls, phases, y):
+        """``phases``: the algorithm's ``[(steppers, program)]``; None if not all raw."""
+        lib = library()
+        if lib is None:
+            return None
+        out, keep = [], []
+        for steppers, program in phases:
+            s_out, x_out = [], []
+            for fn, inst, _check, _slave, period in steppers:
+                addr = _address(fn)
+                if addr is None:
+                    return None
+                s_out.append(_Stepper(addr, inst.value, period))
+            for src, dst, values, fn, args, _check, _what, op in program:
+                addr = _address(fn) if op is None else None
+                if addr is None:
+                    return None
+                c, vr, n, ptr = args
+                if dst is not None and values.dtype != np.intc:
+                    return None            # the C loop copies C ints only
+                idx = []
+                for a in (src, dst):
+                    idx.append(None if a is None else np.ascontiguousarray(a, dtype=np.intp))
+                keep += [a for a in idx if a is not None]
+                x_out.append(_Xfer(addr, c.value, ctypes.cast(vr, ctypes.c_void_p).value,
+                                   n.value, ctypes.cast(ptr, ctypes.c_void_p).value,
+                                   *(None if a is None else a.ctypes.data for a in idx)))
+            out.append((s_out, x_out))
+        compiled = cls(lib, out, y)
+        compiled._keep += keep
+        return compiled
+
+    def run(self, tick, end, cycle, t0, delta):
+        """Run micro-ticks ``tick .. end - 1``; return ``(tick, time, failure)``.
+
+        ``failure`` is None, or ``(tick, kind, index, status)``: kind 1 a step (index
+        into the phase's steppers), 2 a get or set (index into its program).
+        """
+        self._tick.value = tick
+        rc = self._fn(self._phases, cycle, self._y, ctypes.byref(self._tick), end, t0,
+                      delta, ctypes.byref(self._time), ctypes.byref(self._failure))
+        if rc == 0:
+            return self._tick.value, self._time.value, None
+        f = self._failure
+        return self._tick.value, self._time.value, (f.tick, f.kind, f.index, f.status)

@@ -1,0 +1,78 @@
+"""The master's inner loop in C (``cosim/fastloop.c``) against its Python loop.
+
+The C loop must make the same FMI calls in the same order with the same arithmetic as
+the Python loop of ``cosim.algorithm`` (``COSIM_FASTLOOP=0`` runs that one): every
+recorded value equal to the last bit, for single- and multi-rate systems, Gauss-Seidel
+and Jacobi, Real, Integer and Boolean outputs, and the same error (component, call,
+time) and the same rows written before it when a step or a get fails. Each run is a
+child process; each child reports whether the C loop did run, so that a comparison of
+the Python loop with itself cannot pass for one of the two loops.
+"""
+from __future__ import annotations
+
+import pytest
+
+from tests import fmu_tasks
+from tests.fresh import ROOT, run_fresh
+from tests.testfmus import build as build_test_fmus
+
+PYTHON_LOOP = {"COSIM_FASTLOOP": "0"}
+
+
+@pytest.fixture(scope="module")
+def block(tmp_path_factory):
+    return str(build_test_fmus(tmp_path_factory.mktemp("blocks"))["CosimTestBlock"])
+
+
+@pytest.fixture(scope="module")
+def fmu_dir(tmp_path_factory):
+    return fmu_tasks.build_once(tmp_path_factory.getbasetemp())
+
+
+def both(target, *args, **kwargs):
+    c = run_fresh(target, *args, **kwargs)
+    py = run_fresh(target, *args, env=PYTHON_LOOP, **kwargs)
+    assert c["compiled"] is True, "the C loop did not run"
+    assert py["compiled"] is False
+    return c, py
+
+
+@pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
+def test_multi_rate_blocks_give_the_python_loops_numbers_bit_for_bit(block, algorithm):
+    c, py = both("tests.fastloop_tasks:blocks", block, algorithm)
+    cols = c["columns"]
+    assert len(cols["time"]) == 14
+    # the run did something at every rate: gain holds over 2 ms, fine sub-steps 0.5 ms
+    assert cols["gain.n_steps"][-1] == 7 and cols["fine.n_steps"][-1] == 26  # 6 + [12, 13)
+    assert cols["integ.last_h"][-1] == pytest.approx(1e-3, rel=1e-12)
+    assert len(set(cols["gain.positive"])) == 2          # the Boolean changes on the way
+    assert c["columns"] == py["columns"]
+
+
+@pytest.mark.parametrize("name,stop", [("quarter_car_pneumatic", 1.5), ("half_car_lqr", 3.0)])
+def test_example_systems_give_the_python_loops_numbers_bit_for_bit(tmp_path, fmu_dir, name,
+                                                                   stop):
+    text = (ROOT / "examples" / f"{name}.ssd").read_text()
+    ssd = tmp_path / f"{name}.ssd"
+    ssd.write_text(text.replace("../build/fmus/", f"{fmu_dir.as_posix()}/"))
+    c, py = both("tests.fastloop_tasks:example", str(ssd), stop)
+    moving = [n for n, v in c["columns"].items() if max(v) != min(v)]
+    assert len(moving) > 10
+    assert c["columns"] == py["columns"]
+
+
+def test_a_failing_step_gives_the_same_error_and_rows(block, tmp_path):
+    c, py = both("tests.fastloop_tasks:blocks", block, fail_at=0.0075,
+                 csv=str(tmp_path / "run.csv"))
+    assert c["error"] == py["error"]
+    assert "'integ'" in c["error"] and "fmi2DoStep" in c["error"] and "t = 0.007 s" in c["error"]
+    assert c["csv"] == py["csv"] and len(c["csv"].splitlines()) == 1 + 8   # 0 .. 7 ms
+
+
+def test_a_failing_get_gives_the_same_error_and_rows(block, tmp_path):
+    c, py = both("tests.fastloop_tasks:blocks", block, fail_get_at=0.006,
+                 csv=str(tmp_path / "run.csv"))
+    assert c["error"] == py["error"]
+    assert "'gain'" in c["error"] and "fmi2GetReal" in c["error"]
+    assert "y asked at t = 0.006 s" in c["error"]
+    assert c["csv"] == py["csv"] and len(c["csv"].splitlines()) == 1 + 6   # 0 .. 5 ms
