@@ -50,29 +50,35 @@ def _rounds(runners, repeats, budget, once=()):
 
 
 def examples(stop, repeats, budget):
-    """Item 1: each example over ``stop`` s at its own steps, instrumented, whole process."""
+    """Item 1: each example over ``stop`` s at its own steps, whole process.
+
+    Two runs per round: as a user runs it (wall time, real-time factor, stepping) and
+    instrumented (the time inside the FMI calls, for the master's own share).
+    """
     rows = []
     for name in EXAMPLES:
         ssd = ROOT / "examples" / f"{name}.ssd"
-        cmd = python_cmd("benchmarks.worker", "master", ssd, "--stop", stop, "--instrument")
-        runs, failed = _rounds({name: lambda cmd=cmd: run_process(cmd)}, repeats, budget)
-        if not runs[name]:
-            rows.append({"system": name, "error": failed[name]})
+        plain = python_cmd("benchmarks.worker", "master", ssd, "--stop", stop)
+        timed = python_cmd("benchmarks.worker", "master", ssd, "--stop", stop, "--instrument")
+        runs, failed = _rounds({"plain": lambda: run_process(plain),
+                                "timed": lambda: run_process(timed)}, repeats, budget)
+        if not runs["plain"] or not runs["timed"]:
+            rows.append({"system": name, "error": failed.get("plain") or failed.get("timed")})
             continue
-        walls = [w for w, _, _ in runs[name]]
-        info = [j for _, _, j in runs[name]]
-        share = [(j["stepping"] - j["fmi_stepping"]) / j["stepping"] for j in info]
+        walls = [w for w, _, _ in runs["plain"]]
+        info = [j for _, _, j in runs["plain"]]
+        timed_info = [j for _, _, j in runs["timed"]]
+        share = [(j["stepping"] - j["fmi_stepping"]) / j["stepping"] for j in timed_info]
         rows.append({
-            "system": name, "n": len(walls), "stop": stop,
-            "process_wall": median(walls), "process_cpu": median(c for _, c, _ in runs[name]),
+            "system": name, "n": len(walls), "n_timed": len(timed_info), "stop": stop,
+            "process_wall": median(walls), "process_cpu": median(c for _, c, _ in runs["plain"]),
             "simulate": median(j["simulate"] for j in info),
             "stepping": median(j["stepping"] for j in info),
             "stepping_cpu": median(j["stepping_cpu"] for j in info),
             "master_share": median(share),
             "steps": info[0]["samples"] - 1,
-            "fmi_calls": info[0]["fmi_calls"],
-            "fmi_seconds": {k: median(j["fmi_seconds"][k] for j in info)
-                            for k in info[0]["fmi_seconds"]},
+            "fmi_step_calls": timed_info[0]["fmi_step_calls"],
+            "inner_loop": info[0].get("inner_loop", "?"),
         })
     return rows
 

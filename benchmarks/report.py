@@ -29,23 +29,23 @@ def examples_section(rows):
     body = []
     for r in rows:
         if "error" in r:
-            body.append((r["system"], "failed: " + r["error"], *["–"] * 8))
+            body.append((r["system"], "failed: " + r["error"], *["–"] * 9))
             continue
-        calls = sum(r["fmi_calls"].get(k, 0) for k in
-                    ("fmi2DoStep", "fmi2GetReal", "fmi2SetReal", "fmi2GetBoolean",
-                     "fmi2SetBoolean", "fmi2GetInteger", "fmi2SetInteger"))
         body.append((r["system"], r["n"], _s(r["process_wall"]), _s(r["stop"] / r["process_wall"]),
                      _s(r["stepping"]), _s(r.get("stepping_cpu")), _s(r["stop"] / r["stepping"]),
                      f"{100 * r['master_share']:.0f} %",
-                     _us(r["stepping"] / r["steps"]), f"{calls / r['steps']:.0f}"))
+                     _us(r["stepping"] / r["steps"]), f"{r['fmi_step_calls'] / r['steps']:.0f}",
+                     r.get("inner_loop", "?")))
     stop = next((r["stop"] for r in rows if "stop" in r), "?")
-    return (f"## 1. Example systems, {stop} s simulated, our master (instrumented)\n\n"
+    return (f"## 1. Example systems, {stop} s simulated, our master\n\n"
             "Wall = whole process (start-up, FMU loading, run); stepping = first to last "
-            "communication point. Master share = stepping time outside FMI calls "
-            "(timing slaves; their wrappers, about 1 µs per call, count as master: an upper bound).\n\n"
+            "communication point; both from runs as a user makes them. Master share = "
+            "stepping time outside the FMI calls, from instrumented runs in the same rounds "
+            "(the C loop reads the clock around each call, about 40 ns counted as master; the "
+            "Python loop's timing slaves about 1 µs: an upper bound either way).\n\n"
             + table(("system", "n", "wall s", "RTF (process)", "stepping s", "stepping CPU s",
-                     "RTF (stepping)",
-                     "master share", "µs / step", "FMI calls / step"), body))
+                     "RTF (stepping)", "master share", "µs / step", "FMI calls / step",
+                     "inner loop"), body))
 
 
 def _failures(rows, key):
@@ -147,12 +147,14 @@ def targets_section(ex_rows, tools_res):
                          f"{verdict(q >= TARGET_TOOLS)}")
     qcp = next((r for r in ex_rows if r.get("system") == "quarter_car_pneumatic"
                 and "process_wall" in r), None)
-    if ours:
-        rtf = ours["stop"] / ours["process_wall"]
-        also = (f" (section 1, {qcp['stop']:g} s instrumented: {qcp['stop'] / qcp['process_wall']:.2f}×)"
-                if qcp else "")
+    if qcp:   # the example over section 1's 20 s, as a user runs it
+        rtf = qcp["stop"] / qcp["process_wall"]
+        also = (f" (the exported .ssp of section 2 over {ours['stop']:g} s, where start-up "
+                f"weighs twice as much: {ours['stop'] / ours['process_wall']:.2f}×)"
+                if ours else "")
         lines.append(f"- Quarter-car pneumatic ≥ {TARGET_RTF:g}× faster than real time, whole "
-                     f"process: {rtf:.2f}× over {ours['stop']:g} s{also}: {verdict(rtf >= TARGET_RTF)}")
+                     f"process: {rtf:.2f}× over {qcp['stop']:g} s{also}: "
+                     f"{verdict(rtf >= TARGET_RTF)}")
     return "\n".join(lines)
 
 

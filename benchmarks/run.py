@@ -20,8 +20,8 @@ from benchmarks import measure, report
 from benchmarks.timing import ROOT, python_cmd, run_process
 
 SECTIONS = ("examples", "tools", "monolithic", "scaling", "profile")
-#: seconds each measurement may take (sum ≈ 250 s on the reference machine)
-BUDGETS = {"example": 12.0, "tools": 55.0, "monolithic": 20.0, "scaling": 45.0,
+#: seconds each measurement may take (sum ≈ 290 s at most; about 150 s on the reference machine)
+BUDGETS = {"example": 18.0, "tools": 55.0, "monolithic": 20.0, "scaling": 45.0,
            "profile": 30.0}
 #: past this many seconds, the remaining sections take one run each (5-minute limit)
 LATE = 190.0

@@ -4,9 +4,11 @@
     python -m benchmarks.worker libcosim SYSTEM.ssd --stop 20 --step 0.001
 
 ``master`` runs ``cosim.simulate`` and reports the wall time of the call and of its
-stepping phase (first to last communication point, seen by an observer); with
-``--instrument`` the slaves are timing slaves and the time inside FMI calls is reported
-too. ``libcosim`` runs a system in libcosim (libcosimpy) the same way.
+stepping phase (first to last communication point, seen by an observer). With
+``--instrument`` the time inside the per-step FMI calls is reported too: timed by the C
+loop itself (``cosim.fastloop.TIMER``) where it runs, else by timing slaves (the Python
+loop, whose slaves' wrappers then add about 1 µs per call). ``libcosim`` runs a system
+in libcosim (libcosimpy) the same way.
 """
 from __future__ import annotations
 
@@ -47,9 +49,13 @@ def run_master(path, stop, step=None, instrument=False, record=None):
     """Run ``path`` in our master; return the timings as a dict (seconds)."""
     import cosim
     from benchmarks.timing import FmiClock, instrument_master
+    from cosim import fastloop
 
     clock = FmiClock()
-    if instrument:
+    c_loop = fastloop.library() is not None
+    if instrument and c_loop:
+        fastloop.TIMER = fastloop.CallTimer()
+    elif instrument:
         instrument_master(clock)
     steps = StepClock()
     t0 = time.perf_counter()
@@ -58,9 +64,15 @@ def run_master(path, stop, step=None, instrument=False, record=None):
     out = {"simulate": wall, "stepping": steps.last - steps.first,
            "stepping_cpu": steps.cpu_last - steps.cpu_first, "samples": steps.samples,
            "columns": len(res.columns) - 1}
-    if instrument:
+    out["inner_loop"] = "C" if c_loop else "Python"
+    if instrument and c_loop:
+        out.update(fmi_stepping=fastloop.TIMER.seconds, fmi_step_calls=fastloop.TIMER.calls)
+    elif instrument:
+        per_step = ("fmi2DoStep", "fmi2GetReal", "fmi2SetReal", "fmi2GetBoolean",
+                    "fmi2SetBoolean", "fmi2GetInteger", "fmi2SetInteger")
         out.update(fmi_total=clock.total, fmi_stepping=clock.stepping(),
                    fmi_seconds=clock.seconds, fmi_calls=clock.calls,
+                   fmi_step_calls=sum(clock.calls.get(k, 0) for k in per_step),
                    fmi_window=clock.last_step - clock.first_step)
     return out
 

@@ -317,6 +317,16 @@ def _provenance(system, identity, models, start, stop, step, algorithm, paramete
     }
 
 
+def _needed_here(name: str) -> bool:
+    """What of an FMU archive a run on this platform extracts: all but the binaries of
+    other platforms and the documentation (a third of the bytes of our FMUs)."""
+    import fmpy
+
+    if name.startswith("binaries/"):
+        return name.startswith(f"binaries/{fmpy.platform}/")
+    return not name.startswith("documentation/")
+
+
 class _Slaves:
     """Create one FmpySlave per component (each FMU file extracted once); free on exit."""
 
@@ -333,7 +343,8 @@ class _Slaves:
             for name in self.system.components:
                 md = self.models[name]
                 if md.path not in self.dirs:
-                    self.dirs[md.path] = fmpy.extract(str(md.path), tempfile.mkdtemp(prefix="cosim_"))
+                    self.dirs[md.path] = fmpy.extract(str(md.path), tempfile.mkdtemp(prefix="cosim_"),
+                                                      include=_needed_here)
                 slave = FmpySlave(name, md, self.dirs[md.path])
                 self.slaves[name] = slave
                 slave.instantiate()

@@ -12,8 +12,10 @@
  * where it happened, for the Python side to raise the same error the Python loop would.
  * Built and loaded by cosim/fastloop.py through ctypes; no Python API is used here.
  */
+#define _POSIX_C_SOURCE 199309L
 #include <stddef.h>
 #include <stdint.h>
+#include <time.h>
 
 typedef int (*step_fn)(void *c, double t, double h, int no_set_prior_state);
 typedef int (*xfer_fn)(void *c, const unsigned int *vr, size_t n, void *values);
@@ -48,13 +50,36 @@ typedef struct {
     long long status;          /* the FMI status it returned */
 } Failure;
 
+typedef struct {
+    double seconds;            /* wall time inside the FMI calls */
+    long long calls;
+} Timer;
+
 #define WARNING 1
 
+static double now(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+/* Add the time since `since` to *timer, if there is one (benchmarks: the master's own
+ * share is the stepping time outside the FMI calls). */
+static void tally(Timer *timer, double since)
+{
+    if (timer) {
+        timer->seconds += now() - since;
+        timer->calls += 1;
+    }
+}
+
 /* Run micro-ticks *tick .. end - 1; return 0, or -1 with *failure filled in (*tick is
- * then the failing tick). *time is the last communication point reached. */
+ * then the failing tick). *time is the last communication point reached. timer: NULL,
+ * or where to add the time spent inside the FMI calls. */
 int pneusim_run_ticks(const Phase *phases, long long cycle, double *y, long long *tick,
                       long long end, double t0, double delta, double *time,
-                      Failure *failure)
+                      Failure *failure, Timer *timer)
 {
     for (long long m = *tick; m < end; m++) {
         const Phase *ph = &phases[m % cycle];
@@ -63,7 +88,9 @@ int pneusim_run_ticks(const Phase *phases, long long cycle, double *y, long long
             const Stepper *s = &ph->steppers[i];
             double t = t0 + (double)(m + 1 - s->period) * delta;
             double h = (double)s->period * delta;
+            double since = timer ? now() : 0.0;
             int status = s->fn(s->c, t, h, 1);
+            tally(timer, since);
             if (status > WARNING) {
                 *tick = m;
                 failure->tick = m;
@@ -78,7 +105,9 @@ int pneusim_run_ticks(const Phase *phases, long long cycle, double *y, long long
             if (x->src)
                 for (size_t k = 0; k < x->n; k++)
                     ((double *)x->values)[k] = y[x->src[k]];
+            double since = timer ? now() : 0.0;
             int status = x->fn(x->c, x->vr, x->n, x->values);
+            tally(timer, since);
             if (status > WARNING) {
                 *tick = m;
                 failure->tick = m;

@@ -52,6 +52,16 @@ class _Failure(ctypes.Structure):
                 ("index", ctypes.c_longlong), ("status", ctypes.c_longlong)]
 
 
+class CallTimer(ctypes.Structure):
+    """Wall time (s) and count of the FMI calls the C loop made (benchmarks)."""
+    _fields_ = [("seconds", ctypes.c_double), ("calls", ctypes.c_longlong)]
+
+
+#: Set to a :class:`CallTimer` before a run to have the C loop time its FMI calls (two
+#: clock reads per call, about 40 ns; for the master's own share in ``benchmarks``).
+TIMER = None
+
+
 def cache_dir() -> Path:
     """Where the compiled loop (and extracted .ssp archives) are kept."""
     return Path(os.environ.get("COSIM_CACHE",
@@ -81,7 +91,7 @@ def library():
     fn.argtypes = (ctypes.POINTER(_Phase), ctypes.c_longlong, ctypes.c_void_p,
                    ctypes.POINTER(ctypes.c_longlong), ctypes.c_longlong, ctypes.c_double,
                    ctypes.c_double, ctypes.POINTER(ctypes.c_double),
-                   ctypes.POINTER(_Failure))
+                   ctypes.POINTER(_Failure), ctypes.POINTER(CallTimer))
     _lib = lib
     return _lib
 
@@ -129,6 +139,7 @@ class CompiledTicks:
         self._tick = ctypes.c_longlong(0)
         self._time = ctypes.c_double(0.0)
         self._failure = _Failure()
+        self._timer = None if TIMER is None else ctypes.byref(TIMER)
 
     @classmethod
     def of(cls, phases, y):
@@ -171,7 +182,8 @@ class CompiledTicks:
         """
         self._tick.value = tick
         rc = self._fn(self._phases, cycle, self._y, ctypes.byref(self._tick), end, t0,
-                      delta, ctypes.byref(self._time), ctypes.byref(self._failure))
+                      delta, ctypes.byref(self._time), ctypes.byref(self._failure),
+                      self._timer)
         if rc == 0:
             return self._tick.value, self._time.value, None
         f = self._failure

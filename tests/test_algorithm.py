@@ -167,3 +167,15 @@ def test_a_csv_that_cannot_be_written_during_the_run_is_an_output_error(tmp_path
     with pytest.raises(OutputError):  # the last flush on closing meets it too
         rec.finish(info.value)
     assert rec._file is None
+
+
+def test_a_run_extracts_no_other_platforms_binaries_and_no_documentation():
+    import fmpy
+
+    from cosim.api import _needed_here
+
+    here = f"binaries/{fmpy.platform}/x.so"
+    other = "binaries/win64/x.dll" if fmpy.platform != "win64" else "binaries/linux64/x.so"
+    assert _needed_here("modelDescription.xml") and _needed_here(here)
+    assert _needed_here("resources/pkg/mod.py") and _needed_here("sources/model.c")
+    assert not _needed_here(other) and not _needed_here("documentation/index.html")

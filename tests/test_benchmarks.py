@@ -104,10 +104,18 @@ def test_report_verdicts_follow_the_numbers():
             {"tool": "libcosim (libcosimpy 0.0.6)", "n": 3, "stop": 20.0, "process_wall": 30.0,
              "process_cpu": 29.0, "loop": 28.0},
             {"tool": "ecos (ecospy 0.7.2)", "error": "does not start"}]
-    text = report.targets_section([], {"rows": rows})
+    examples = [{"system": "quarter_car_pneumatic", "stop": 20.0, "process_wall": 1.6}]
+    text = report.targets_section(examples, {"rows": rows})
     assert "1.50× whole process, 1.33× stepping only: **not met**" in text
     assert "libcosimpy 0.0.6): 10.00×: **met**" in text
-    assert "whole process: 6.67× over 20 s: **not met**" in text
+    # the real-time target is the example of section 1; the .ssp of section 2 beside it
+    line = next(ln for ln in text.splitlines() if "real time" in ln)
+    assert line.startswith("- Quarter-car pneumatic ≥ 10× faster than real time, whole "
+                           "process: 12.50× over 20 s")
+    assert "section 2 over 20 s, where start-up weighs twice as much: 6.67×" in line
+    assert line.endswith("**met**")
+    examples[0]["process_wall"] = 2.5
+    assert report.targets_section(examples, {"rows": rows}).count("**not met**") == 2
     assert "ecos" not in text  # a tool that did not run gets no verdict
     rows[0]["error"] = "corrupted heap"
     section = report.tools_section({"ssp": "x.ssp", "rows": rows})
@@ -156,7 +164,9 @@ def test_timing_slaves_count_the_fmi_calls_of_the_schedule():
     # 4 GetReal, 1 GetBoolean. Initialization runs the same sweep twice (in and after the
     # initialization mode) and sets the SSD's parameters first: road kind (SetString),
     # amplitude, t0, duration and the car's F_act (4 SetReal).
-    out = run_fresh("tests.bench_tasks:instrumented", str(EXAMPLES / "quarter_car_passive.ssd"), 0.1)
+    out = run_fresh("tests.bench_tasks:instrumented", str(EXAMPLES / "quarter_car_passive.ssd"),
+                    0.1, env={"COSIM_FASTLOOP": "0"})   # the Python loop: timing slaves
+    assert out["inner_loop"] == "Python"
     calls = out["fmi_calls"]
     steps = 100
     assert calls["fmi2DoStep"] == 3 * steps
@@ -173,6 +183,17 @@ def test_timing_slaves_count_the_fmi_calls_of_the_schedule():
     assert out["fmi_total"] == pytest.approx(sum(seconds.values()), rel=1e-12)
     per_step = ("fmi2DoStep", "fmi2GetReal", "fmi2SetReal", "fmi2GetBoolean")
     assert out["fmi_stepping"] == pytest.approx(sum(seconds[n] for n in per_step), rel=1e-12)
+
+
+@needs_fmus
+def test_the_c_loop_times_the_same_calls():
+    # the same run with the C loop: it counts the per-step calls the Python loop's
+    # timing slaves count above, 10 per step, and nothing of the initialization
+    out = run_fresh("tests.bench_tasks:instrumented", str(EXAMPLES / "quarter_car_passive.ssd"),
+                    0.1)
+    assert out["inner_loop"] == "C"
+    assert out["fmi_step_calls"] == 10 * 100
+    assert 0.0 < out["fmi_stepping"] < out["stepping"]
 
 
 @needs_fmus
