@@ -77,6 +77,15 @@ class PneumaticParams:
         return (2.0 / (g + 1.0)) ** (g / (g - 1.0))
 
     @cached_property
+    def _held_constants(self):
+        # what held_rates needs, computed as the functions below compute it (once: the
+        # parameters are frozen)
+        g = self.gamma
+        return (g, self.R, self.T0, self.Cd, self.p_atm, self.Ab, self.k_reg, self.v_max,
+                self.kpa_per_volt, (g - 1.0) / g, self.r_crit, self._choked_factor,
+                2.0 * g / (g - 1.0), 2.0 / g, (g + 1.0) / g, math.sqrt(self.R * self.T0))
+
+    @cached_property
     def _choked_factor(self):
         # sqrt(γ) (2/(γ+1))^((γ+1)/(2(γ−1))): the choked flux without Pu/sqrt(R Tu)
         g = self.gamma
@@ -249,14 +258,10 @@ def held_rates(p, v_reg, p_supply, height, height_rate):
         ``pb`` (Pa); None if ``pb <= 0``. Raises ``ChamberVolumeError`` where the
         height is not positive.
     """
-    g, R, T0, Cd, p_atm, Ab, k = p.gamma, p.R, p.T0, p.Cd, p.p_atm, p.Ab, p.k_reg
-    v = min(max(v_reg, 0.0), p.v_max)
-    p_set = p.kpa_per_volt * v + p_atm
-    t_exp = (g - 1.0) / g
-    r_crit, choked = p.r_crit, p._choked_factor
-    unchoked = 2.0 * g / (g - 1.0)
-    e1, e2 = 2.0 / g, (g + 1.0) / g
-    sqrt_fill = math.sqrt(R * T0)
+    (g, R, T0, Cd, p_atm, Ab, k, v_max, kpv, t_exp, r_crit, choked, unchoked, e1, e2,
+     sqrt_fill) = p._held_constants
+    v = min(max(v_reg, 0.0), v_max)
+    p_set = kpv * v + p_atm
     sqrt = math.sqrt
     V_dot = Ab * height_rate
 
