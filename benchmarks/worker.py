@@ -41,6 +41,11 @@ class StepClock:
         self.last, self.cpu_last = now, cpu
         self.samples += 1
 
+    def observe_block(self, times, rows):
+        if len(times):
+            self.observe(times[-1], rows[-1])
+            self.samples += len(times) - 1
+
     def finish(self, error):
         pass
 

@@ -143,6 +143,7 @@ class FixedStepAlgorithm:
         #: run the micro-ticks in C where every call of a phase is a raw one (fastloop)
         self.fast = fast
         self.compiled = None
+        self._times_after = None  # micro-ticks the C loop ran since the slaves' times
         self.step_size = float(step)
         self._tol = (rtol, atol, max_iter)
         self._connections = [c for c in connections if c.start[0] and c.end[0]]
@@ -327,7 +328,7 @@ class FixedStepAlgorithm:
                                                                delta)
             if failure is not None:
                 self._raise_failure(*failure)
-            self._tell_slave_times(self._tick)
+            self._times_after = self._tick  # the slaves' times, told when needed
             end = self._tick  # nothing left for the loop below
         take, double = y.take, _double
         while self._tick < end:
@@ -363,6 +364,36 @@ class FixedStepAlgorithm:
             self._finish()
         return self.time
 
+    def advance(self, times: np.ndarray, rows: np.ndarray):
+        """Up to ``len(times)`` calls of :meth:`step`, each sampled into ``times[k]`` and
+        ``rows[k]`` (:meth:`sample`); return ``(k, error)``.
+
+        ``k`` steps were made and sampled; ``error`` is None, or the exception the next
+        step raised, for the caller to raise once it has the ``k`` samples. Whole base
+        steps but the run's last go to the C loop in one call when there is one (the
+        last, with whatever ends the run, is :meth:`step`'s); the results are those of
+        calling :meth:`step` and :meth:`sample` in turn.
+        """
+        k, n = 0, len(times)
+        try:
+            if self.compiled is not None and not self.done:
+                tps = self.ticks_per_step
+                whole = min(n, (self._ticks - self._tick) // tps - 1)
+                if whole > 0 and self._tick % tps == 0:
+                    self._tick, self.time, k, failure = self.compiled.run_steps(
+                        self._tick, tps, self._cycle, self.start, self._delta,
+                        self._record_idx, times[:whole], rows[:whole])
+                    self._times_after = self._tick
+                    if failure is not None:
+                        self._raise_failure(*failure)
+            while k < n and not self.done:
+                times[k] = self.step()
+                self.sample(rows[k])
+                k += 1
+        except SimulationError as exc:
+            return k, exc
+        return k, None
+
     def _raise_failure(self, tick, kind, index, status):
         """Raise what the Python loop would have raised for the call the C loop reports."""
         steppers, program = self._phases[tick % self._cycle]
@@ -377,9 +408,14 @@ class FixedStepAlgorithm:
             check(status, what)
         raise SimulationError(f"an FMI call failed at t = {self.time:.9g} s (status {status})")
 
-    def _tell_slave_times(self, done):
-        """Each slave's last communication point after ``done`` micro-ticks, as the
-        Python loop leaves it (the time in an error message)."""
+    def _tell_slave_times(self, done=None):
+        """Each slave's last communication point after ``done`` micro-ticks (default:
+        after the C loop's last run), as the Python loop leaves it: the time in an error
+        message of a later call."""
+        if done is None:
+            done, self._times_after = self._times_after, None
+            if done is None:
+                return
         t0, delta = self.start, self._delta
         for c, p in self.period.items():
             k = (done // p) * p
@@ -393,6 +429,7 @@ class FixedStepAlgorithm:
 
     def _finish(self):
         """Bring every component to exactly the stop time with one shortened step."""
+        self._tell_slave_times()
         behind = self._behind()
         self.time = self.stop
         for slave, last in behind:
@@ -424,6 +461,7 @@ class FixedStepAlgorithm:
         return self.y.take(self._record_idx, out=out)
 
     def terminate(self):
+        self._tell_slave_times()
         for slave in self.slaves.values():
             slave.terminate()
 

@@ -22,6 +22,10 @@ class Execution:
         Provenance handed to the observers (the CSV sidecar writes it).
     """
 
+    #: communication points per call of the algorithm's advance() (and per block of
+    #: samples the observers see at once)
+    BLOCK = 256
+
     def __init__(self, algorithm, observers=(), meta=None):
         self.algorithm = algorithm
         self.observers = list(observers)
@@ -38,9 +42,16 @@ class Execution:
                 started.append(obs)
             alg.initialize(start, stop, parameters)
             self._notify(alg.time, alg.sample(values))
+            # blocks of steps: the C loop of the algorithm runs a block in one call, and
+            # observers may take a block at once (Observer.observe_block)
+            times = np.empty(self.BLOCK)
+            rows = np.empty((self.BLOCK, len(values)))
             while not alg.done:
-                t = alg.step()
-                self._notify(t, alg.sample(values))
+                k, step_error = alg.advance(times, rows)
+                if k:
+                    self._notify_block(times[:k], rows[:k])
+                if step_error is not None:
+                    raise step_error
             alg.terminate()
         except BaseException as exc:
             error = exc
@@ -51,6 +62,15 @@ class Execution:
     def _notify(self, t, values):
         for obs in self.observers:
             obs.observe(t, values)
+
+    def _notify_block(self, times, rows):
+        for obs in self.observers:
+            block = getattr(obs, "observe_block", None)
+            if block is not None:
+                block(times, rows)
+            else:  # an observer of its own with observe() only
+                for t, values in zip(times, rows):
+                    obs.observe(t, values)
 
     def _close(self, started, error):
         """Tell the observers, then free every slave even if one of these fails."""

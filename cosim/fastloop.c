@@ -124,3 +124,29 @@ int pneusim_run_ticks(const Phase *phases, long long cycle, double *y, long long
     *tick = end;
     return 0;
 }
+
+/* Run n_steps whole base steps of per_step micro-ticks from *tick (a base-step
+ * boundary), sampling after each: times[k] = the communication point, row k of rows
+ * (n_rec values) = y[rec[j]], as the algorithm's sample() would. *done = steps completed
+ * (their samples are valid also when a call of the next one failed). Returns as
+ * pneusim_run_ticks. */
+int pneusim_run_steps(const Phase *phases, long long cycle, double *y, long long *tick,
+                      long long per_step, long long n_steps, double t0, double delta,
+                      double *time, Failure *failure, Timer *timer, const intptr_t *rec,
+                      size_t n_rec, double *times, double *rows, long long *done)
+{
+    for (long long k = 0; k < n_steps; k++) {
+        long long end = (*tick / per_step + 1) * per_step;
+        if (pneusim_run_ticks(phases, cycle, y, tick, end, t0, delta, time, failure,
+                              timer) != 0) {
+            *done = k;
+            return -1;
+        }
+        times[k] = *time;
+        double *row = rows + (size_t)k * n_rec;
+        for (size_t j = 0; j < n_rec; j++)
+            row[j] = y[rec[j]];
+    }
+    *done = n_steps;
+    return 0;
+}

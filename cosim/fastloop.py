@@ -86,12 +86,10 @@ def library():
         lib = ctypes.PyDLL(str(so))  # PyDLL: the GIL stays held (PythonFMU takes it anyway)
     except OSError:
         return None
-    fn = lib.pneusim_run_ticks
-    fn.restype = ctypes.c_int
-    fn.argtypes = (ctypes.POINTER(_Phase), ctypes.c_longlong, ctypes.c_void_p,
-                   ctypes.POINTER(ctypes.c_longlong), ctypes.c_longlong, ctypes.c_double,
-                   ctypes.c_double, ctypes.POINTER(ctypes.c_double),
-                   ctypes.POINTER(_Failure), ctypes.POINTER(CallTimer))
+    # no argtypes: CompiledTicks passes ctypes objects made once (a conversion of ten
+    # arguments per base step would cost more than the call)
+    lib.pneusim_run_ticks.restype = ctypes.c_int
+    lib.pneusim_run_steps.restype = ctypes.c_int
     _lib = lib
     return _lib
 
@@ -127,7 +125,9 @@ class CompiledTicks:
 
     def __init__(self, lib, phases, y):
         self._fn = lib.pneusim_run_ticks
-        self._keep = [y]           # every array whose address the structures hold
+        self._steps_fn = lib.pneusim_run_steps
+        self._y = y
+        self._keep = []            # every array whose address the structures hold
         self._phases = (_Phase * len(phases))()
         for ph, (steppers, xfers) in zip(self._phases, phases):
             s_arr = (_Stepper * max(1, len(steppers)))(*steppers)
@@ -135,11 +135,11 @@ class CompiledTicks:
             self._keep += [s_arr, x_arr]
             ph.steppers, ph.n_steppers = s_arr, len(steppers)
             ph.xfers, ph.n_xfers = x_arr, len(xfers)
-        self._y = y.ctypes.data
         self._tick = ctypes.c_longlong(0)
+        self._end = ctypes.c_longlong(0)
         self._time = ctypes.c_double(0.0)
         self._failure = _Failure()
-        self._timer = None if TIMER is None else ctypes.byref(TIMER)
+        self._args = None   # made at the first run, when cycle, t0 and delta are known
 
     @classmethod
     def of(cls, phases, y):
@@ -180,11 +180,37 @@ class CompiledTicks:
         ``failure`` is None, or ``(tick, kind, index, status)``: kind 1 a step (index
         into the phase's steppers), 2 a get or set (index into its program).
         """
-        self._tick.value = tick
-        rc = self._fn(self._phases, cycle, self._y, ctypes.byref(self._tick), end, t0,
-                      delta, ctypes.byref(self._time), ctypes.byref(self._failure),
-                      self._timer)
+        args = self._args
+        if args is None or args[-1] != (cycle, t0, delta):
+            timer = None if TIMER is None else ctypes.byref(TIMER)
+            args = self._args = ((ctypes.byref(self._phases), ctypes.c_longlong(cycle),
+                                  ctypes.c_void_p(self._y.ctypes.data),
+                                  ctypes.byref(self._tick), self._end, ctypes.c_double(t0),
+                                  ctypes.c_double(delta), ctypes.byref(self._time),
+                                  ctypes.byref(self._failure), timer), (cycle, t0, delta))
+        self._tick.value, self._end.value = tick, end
+        rc = self._fn(*args[0])
         if rc == 0:
             return self._tick.value, self._time.value, None
         f = self._failure
         return self._tick.value, self._time.value, (f.tick, f.kind, f.index, f.status)
+
+    def run_steps(self, tick, per_step, cycle, t0, delta, rec, times, rows):
+        """Run ``len(times)`` whole base steps from ``tick``, sampling ``y[rec]`` after
+        each into ``times``/``rows`` (C-contiguous float64, rows of ``len(rec)``).
+
+        Returns ``(tick, time, steps done, failure)``; ``failure`` as in :meth:`run`.
+        """
+        self.run(tick, tick, cycle, t0, delta)   # makes the constant arguments
+        (phases, cyc, y, tick_ref, _end, t0_, delta_, time_ref, failure_ref,
+         timer), _ = self._args
+        done = ctypes.c_longlong(0)
+        self._tick.value = tick
+        rc = self._steps_fn(phases, cyc, y, tick_ref, ctypes.c_longlong(per_step),
+                            ctypes.c_longlong(len(times)), t0_, delta_, time_ref,
+                            failure_ref, timer, ctypes.c_void_p(rec.ctypes.data),
+                            ctypes.c_size_t(len(rec)), ctypes.c_void_p(times.ctypes.data),
+                            ctypes.c_void_p(rows.ctypes.data), ctypes.byref(done))
+        f = self._failure
+        failure = None if rc == 0 else (f.tick, f.kind, f.index, f.status)
+        return self._tick.value, self._time.value, done.value, failure

@@ -3,7 +3,10 @@
 An observer has three methods, called by :class:`cosim.execution.Execution`:
 ``start(columns, units, meta)`` before the first sample, ``observe(t, values)`` at every
 communication point (``values`` is reused by the caller: copy it to keep it) and
-``finish(error)`` at the end, with the exception that ended the run or ``None``.
+``finish(error)`` at the end, with the exception that ended the run or ``None``. The
+samples after the first come in blocks, ``observe_block(times, rows)`` (row ``k`` the
+values at ``times[k]``; reused too), which :class:`Observer` passes on to ``observe``
+one sample at a time; an observer that can take a block at once overrides it.
 """
 from __future__ import annotations
 
@@ -25,6 +28,10 @@ class Observer:
 
     def observe(self, t: float, values: np.ndarray) -> None:
         pass
+
+    def observe_block(self, times: np.ndarray, rows: np.ndarray) -> None:
+        for t, values in zip(times, rows):
+            self.observe(float(t), values)
 
     def finish(self, error: BaseException | None) -> None:
         pass
@@ -132,6 +139,14 @@ class MemoryRecorder(Observer):
         row[1:] = values
         self._n += 1
 
+    def observe_block(self, times, rows):
+        n, k = self._n, len(times)
+        while n + k > len(self._rows):
+            self._rows = np.concatenate([self._rows, np.empty_like(self._rows)])
+        self._rows[n:n + k, 0] = times
+        self._rows[n:n + k, 1:] = rows
+        self._n = n + k
+
     @property
     def data(self) -> np.ndarray:
         dtype = np.dtype([(name, np.float64) for name in ["time", *self.columns]])
@@ -162,6 +177,10 @@ class ProgressBar(Observer):
         if self._bar is not None and t - self._shown >= 0.01 * (self.stop - self.start_time):
             self._bar.update(t - self._shown)
             self._shown = t
+
+    def observe_block(self, times, rows):
+        if len(times):
+            self.observe(float(times[-1]), rows[-1])
 
     def finish(self, error):
         if self._bar is not None:

@@ -70,3 +70,42 @@ def blocks(fmu, algorithm="gauss-seidel", stop=0.013, step=0.001, fail_at=None,
         return {"compiled": seen == [True], "error": f"{type(exc).__name__}: {exc}",
                 "csv": Path(csv).read_text() if csv else None}
     return {"compiled": seen == [True], "columns": _columns(res)}
+
+
+def observers_see_every_sample(fmu, stop=0.6, step=0.001):
+    """A run of more than two blocks of samples: what a duck-typed observer (observe()
+    only) and an Observer subclass with its own observe() saw, and the recorder's."""
+    import cosim
+    from cosim.observers import Observer
+    from cosim.system import System
+
+    class Duck:
+        def __init__(self):
+            self.times = []
+
+        def start(self, columns, units, meta):
+            pass
+
+        def observe(self, t, values):
+            self.times.append(float(t))
+            assert len(values) == 1
+
+        def finish(self, error):
+            self.error = error
+
+    class Sub(Observer):
+        def __init__(self):
+            self.times, self.x = [], []
+
+        def observe(self, t, values):
+            self.times.append(t)
+            self.x.append(float(values[0]))
+
+    s = System("one")
+    s.add_component("src", fmu, parameters={"slope": 2.0})
+    duck, sub = Duck(), Sub()
+    seen = _watch()
+    res = cosim.simulate(s, stop=stop, step=step, record=["src.ramp"], observers=[duck, sub])
+    return {"compiled": seen == [True], "duck": duck.times, "sub": sub.times,
+            "sub_x": sub.x, "time": [float(t) for t in res.data["time"]],
+            "ramp": [float(x) for x in res.data["src.ramp"]], "error": duck.error}

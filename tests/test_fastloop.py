@@ -76,3 +76,15 @@ def test_a_failing_get_gives_the_same_error_and_rows(block, tmp_path):
     assert "'gain'" in c["error"] and "fmi2GetReal" in c["error"]
     assert "y asked at t = 0.006 s" in c["error"]
     assert c["csv"] == py["csv"] and len(c["csv"].splitlines()) == 1 + 6   # 0 .. 5 ms
+
+
+def test_every_observer_sees_every_sample_in_order(block):
+    # 600 steps: the C loop's blocks of 256 samples, then the Python loop's last step
+    c, py = both("tests.fastloop_tasks:observers_see_every_sample", block)
+    for r in (c, py):
+        assert r["error"] is None
+        assert len(r["time"]) == 601 and r["time"][-1] == pytest.approx(0.6, abs=1e-12)
+        assert r["duck"] == r["sub"] == r["time"]           # each sample once, in order
+        assert r["sub_x"] == r["ramp"]
+        assert r["ramp"] == pytest.approx([2.0 * t for t in r["time"]], abs=1e-12)
+    assert c["time"] == py["time"] and c["ramp"] == py["ramp"]
