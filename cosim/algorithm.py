@@ -398,6 +398,7 @@ class FixedStepAlgorithm:
         """Raise what the Python loop would have raised for the call the C loop reports."""
         steppers, program = self._phases[tick % self._cycle]
         self.time = self.start + (tick + 1) * self._delta
+        self._times_after = None
         self._tell_slave_times(tick + 1)  # the steps of the failing tick were made
         if kind == 1:
             _fn, _inst, check, slave, p = steppers[index]

@@ -74,6 +74,18 @@ static void tally(Timer *timer, double since)
     }
 }
 
+/* Note where a call failed (see Failure); returns -1. */
+static int fail(Failure *failure, long long *tick, long long m, long long kind, size_t i,
+                int status)
+{
+    *tick = m;
+    failure->tick = m;
+    failure->kind = kind;
+    failure->index = (long long)i;
+    failure->status = status;
+    return -1;
+}
+
 /* Run micro-ticks *tick .. end - 1; return 0, or -1 with *failure filled in (*tick is
  * then the failing tick). *time is the last communication point reached. timer: NULL,
  * or where to add the time spent inside the FMI calls. */
@@ -91,14 +103,8 @@ int pneusim_run_ticks(const Phase *phases, long long cycle, double *y, long long
             double since = timer ? now() : 0.0;
             int status = s->fn(s->c, t, h, 1);
             tally(timer, since);
-            if (status > WARNING) {
-                *tick = m;
-                failure->tick = m;
-                failure->kind = 1;
-                failure->index = (long long)i;
-                failure->status = status;
-                return -1;
-            }
+            if (status > WARNING)
+                return fail(failure, tick, m, 1, i, status);
         }
         for (size_t i = 0; i < ph->n_xfers; i++) {
             const Xfer *x = &ph->xfers[i];
@@ -108,14 +114,8 @@ int pneusim_run_ticks(const Phase *phases, long long cycle, double *y, long long
             double since = timer ? now() : 0.0;
             int status = x->fn(x->c, x->vr, x->n, x->values);
             tally(timer, since);
-            if (status > WARNING) {
-                *tick = m;
-                failure->tick = m;
-                failure->kind = 2;
-                failure->index = (long long)i;
-                failure->status = status;
-                return -1;
-            }
+            if (status > WARNING)
+                return fail(failure, tick, m, 2, i, status);
             if (x->dst)  /* fmi2Integer and fmi2Boolean are C ints */
                 for (size_t k = 0; k < x->n; k++)
                     y[x->dst[k]] = (double)((const int *)x->values)[k];

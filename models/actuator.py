@@ -194,29 +194,9 @@ def _dp54(f, s, pb, k1, hh):
     err = abs(hh * (_E1 * d1 + _E3 * d3 + _E4 * d4 + _E5 * d5 + _E6 * d6 + _E7 * k7[0]))
     # the positive and negative parts of the flow, in the order of the weights
     fill = vent = 0.0
-    m = k1[1]
-    if m > 0.0:
-        fill += _B1 * m
-    elif m < 0.0:
-        vent += _B1 * m
-    m = k3[1]
-    if m > 0.0:
-        fill += _B3 * m
-    elif m < 0.0:
-        vent += _B3 * m
-    m = k4[1]
-    if m > 0.0:
-        fill += _B4 * m
-    elif m < 0.0:
-        vent += _B4 * m
-    m = k5[1]
-    if m > 0.0:
-        fill += _B5 * m
-    elif m < 0.0:
-        vent += _B5 * m
-    m = k6[1]
-    if m > 0.0:
-        fill += _B6 * m
-    elif m < 0.0:
-        vent += _B6 * m
+    for w, m in ((_B1, k1[1]), (_B3, k3[1]), (_B4, k4[1]), (_B5, k5[1]), (_B6, k6[1])):
+        if m > 0.0:
+            fill += w * m
+        elif m < 0.0:
+            vent += w * m
     return p_new, k7, err, hh * fill, -hh * vent
