@@ -88,3 +88,13 @@ def test_every_observer_sees_every_sample_in_order(block):
         assert r["sub_x"] == r["ramp"]
         assert r["ramp"] == pytest.approx([2.0 * t for t in r["time"]], abs=1e-12)
     assert c["time"] == py["time"] and c["ramp"] == py["ramp"]
+
+
+def test_without_a_compiler_the_python_loop_runs_and_gives_the_same_numbers(block, tmp_path):
+    # a fresh cache (nothing compiled yet) and no C compiler: the run falls back, silently
+    no_cc = {"CC": str(tmp_path / "no-such-cc"), "COSIM_CACHE": str(tmp_path / "cache")}
+    fallback = run_fresh("tests.fastloop_tasks:blocks", block, env=no_cc)
+    c = run_fresh("tests.fastloop_tasks:blocks", block)
+    assert fallback["compiled"] is False and c["compiled"] is True
+    assert not list((tmp_path / "cache").glob("fastloop-*.so"))
+    assert fallback["columns"] == c["columns"]

@@ -223,10 +223,13 @@ __attribute__((destructor)) static void unload(void)
  *   fmi2GetReal of Real variables from the array, after calling the unit's _sync() if a
  *     flag says the values asked for are stale (it recomputes the outputs and clears the
  *     flags; if it raises, the get goes to PythonFMU, which reports the error), and
- *   fmi2SetReal of Real inputs by writing the array and raising flag [n+1],
- * without entering Python: these are 16 of the 23 FMI calls per step of the pneumatic
- * quarter car. Anything else (other types, parameters, an unknown value reference, a
- * unit that did not register) goes to PythonFMU as before. The array lives as long as
+ *   fmi2SetReal of Real inputs by writing the array and raising flag [n+1], without
+ *     entering Python (with the gets, 16 of the 23 FMI calls per step of the pneumatic
+ *     quarter car), and
+ *   fmi2DoStep by calling the unit's _fast_step(t, h) itself (fast_step below),
+ * without PythonFMU's per-call work (a Python list per call, a method looked up by name,
+ * the log buffer cleared). Anything else (other types, parameters, FMU state, an unknown
+ * value reference, a unit that did not register) goes to PythonFMU as before. The array lives as long as
  * the Python instance, which PythonFMU keeps until fmi2FreeInstance; fmi2Reset makes a
  * new instance, which registers again. FMI allows one thread per instance at a time,
  * and Python touches the array only inside calls on that instance, under the GIL. */
@@ -379,6 +382,8 @@ static int fast_step(const Fast *f, fmi2Component real, double t, double h,
     } else {
         if (r != py.none) {
             code = py.as_long(r);
+            if (code == -1)  /* not an int: leave no exception behind */
+                py.clear_error();
             flush = 1;
         }
         py.decref(r);
