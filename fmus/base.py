@@ -337,15 +337,19 @@ class UnitSlave(Fmi2Slave):
         return tables
 
     def _sync(self):
+        # the flags read and written in the array itself (_dirty, _stale_inputs): this
+        # and do_step run at every step, and a property costs a Python call
+        r = self._reals
         if not self._built:
             self.build()
-            self._built, self._dirty = True, True
-        if self._dirty:
+            self._built = True
+            r[-2] = 1.0
+        if r[-2] != 0.0:
             self.compute_outputs()
-            self._dirty = False
-        elif self._stale_inputs:
+            r[-2] = r[-1] = 0.0
+        elif r[-1] != 0.0:
             self.compute_feedthrough()
-            self._stale_inputs = False
+            r[-1] = 0.0
 
     def _get(self, type_, vrs):
         if not vrs:       # nothing asked: the shim's way to have PythonFMU flush the log
@@ -412,19 +416,21 @@ class UnitSlave(Fmi2Slave):
             raise
 
     def do_step(self, current_time, step_size):
+        r = self._reals      # [-2]: _dirty, [-1]: _stale_inputs (see _sync)
         try:
             if not self._built:
                 self.build()
-                self._built, self._dirty = True, True
-            if self.OUTPUTS_BEFORE_STEP and (self._dirty or self._stale_inputs):
+                self._built = True
+                r[-2] = 1.0
+            if self.OUTPUTS_BEFORE_STEP and (r[-2] != 0.0 or r[-1] != 0.0):
                 self.compute_outputs()
             self.advance(current_time, step_size)
             self.time = current_time + step_size
             if self._EAGER:
                 self.compute_outputs()
-                self._dirty = False
+                r[-2] = r[-1] = 0.0
             else:
-                self._dirty = True
+                r[-2] = 1.0
         except ValueError as e:   # the models' one-line errors (bad input, parameter)
             self.log(f"{self.instance_name}: {e}", Fmi2Status.error)
             raise
