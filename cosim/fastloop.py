@@ -10,7 +10,9 @@ side raises the error the Python loop would have raised.
 
 The C source is compiled on first use with the system's C compiler (``$CC`` or gcc)
 into the cache directory (``$COSIM_CACHE``, else ``<tmp>/cosim-<uid>``), named by the
-hash of the source and of this interpreter's ABI, so it is built once per machine.
+hash of the source and of this interpreter's ABI, so it is built once per machine. A
+library is loaded from there only if that directory and the file are this user's and
+writable by nobody else; otherwise it is compiled into a private temporary directory.
 Without a compiler, or with ``COSIM_FASTLOOP=0``, the Python loop runs: the results are
 the same to the last bit (``tests/test_fastloop.py``), only slower.
 """
@@ -80,12 +82,17 @@ def library():
     key = hashlib.sha256(source + sys.implementation.cache_tag.encode()
                          + os.uname().machine.encode()).hexdigest()[:16]
     so = cache_dir() / f"fastloop-{key}.so"
-    if not so.exists() and not _compile(so):
-        return None
+    if not (so.exists() and _ours(so.parent) and _ours(so)):
+        so = _compile(so)
+        if so is None:
+            return None
     try:
         lib = ctypes.PyDLL(str(so))  # PyDLL: the GIL stays held (PythonFMU takes it anyway)
     except OSError:
         return None
+    finally:
+        if so.parent.name.startswith("cosim-fastloop-"):  # a private one: mapped, not needed
+            shutil.rmtree(so.parent, ignore_errors=True)
     # no argtypes: CompiledTicks passes ctypes objects made once (a conversion of ten
     # arguments per base step would cost more than the call)
     lib.pneusim_run_ticks.restype = ctypes.c_int
@@ -94,19 +101,33 @@ def library():
     return _lib
 
 
-def _compile(so: Path) -> bool:
+def _ours(path: Path) -> bool:
+    """Owned by this user and writable by nobody else."""
+    st = path.stat()
+    return st.st_uid == os.getuid() and not st.st_mode & 0o022
+
+
+def _compile(so: Path) -> Path | None:
+    """Compile the loop into ``so`` (or, where ``so``'s directory is not this user's
+    alone, into a private temporary one: a library in a directory others can write to
+    is code anyone may have put there); return where it is, None if it cannot be."""
     cc = shutil.which(os.environ.get("CC", "gcc"))
     if cc is None:
-        return False
-    so.parent.mkdir(parents=True, exist_ok=True)
+        return None
+    try:
+        so.parent.mkdir(mode=0o700, parents=True, exist_ok=True)
+        if not _ours(so.parent):
+            so = Path(tempfile.mkdtemp(prefix="cosim-fastloop-")) / so.name
+    except OSError:
+        so = Path(tempfile.mkdtemp(prefix="cosim-fastloop-")) / so.name
     tmp = so.with_name(f"{so.name}.{os.getpid()}.tmp")
     proc = subprocess.run([cc, "-shared", "-fPIC", "-O2", "-o", str(tmp), str(SOURCE)],
                           capture_output=True, text=True)
     if proc.returncode != 0:
         tmp.unlink(missing_ok=True)
-        return False
+        return None
     os.replace(tmp, so)  # atomic: a concurrent process sees the whole library or none
-    return True
+    return so
 
 
 def _address(fn) -> int | None:

@@ -109,3 +109,11 @@ def observers_see_every_sample(fmu, stop=0.6, step=0.001):
     return {"compiled": seen == [True], "duck": duck.times, "sub": sub.times,
             "sub_x": sub.x, "time": [float(t) for t in res.data["time"]],
             "ramp": [float(x) for x in res.data["src.ramp"]], "error": duck.error}
+
+
+def loaded_library():
+    """Where the C loop was loaded from (None: not loaded)."""
+    from cosim import fastloop
+
+    lib = fastloop.library()
+    return None if lib is None else lib._name

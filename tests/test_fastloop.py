@@ -98,3 +98,18 @@ def test_without_a_compiler_the_python_loop_runs_and_gives_the_same_numbers(bloc
     assert fallback["compiled"] is False and c["compiled"] is True
     assert not list((tmp_path / "cache").glob("fastloop-*.so"))
     assert fallback["columns"] == c["columns"]
+
+
+def test_a_cache_others_can_write_to_is_not_loaded_from(tmp_path):
+    import os
+
+    cache = tmp_path / "cache"
+    cache.mkdir()
+    first = run_fresh("tests.fastloop_tasks:loaded_library", env={"COSIM_CACHE": str(cache)})
+    assert first.startswith(str(cache))                  # compiled there, then kept
+    assert run_fresh("tests.fastloop_tasks:loaded_library",
+                     env={"COSIM_CACHE": str(cache)}) == first
+    os.chmod(cache, 0o777)                               # now anyone could have replaced it
+    elsewhere = run_fresh("tests.fastloop_tasks:loaded_library",
+                          env={"COSIM_CACHE": str(cache)})
+    assert elsewhere is not None and not elsewhere.startswith(str(cache))
