@@ -82,7 +82,7 @@ def library():
     key = hashlib.sha256(source + sys.implementation.cache_tag.encode()
                          + os.uname().machine.encode()).hexdigest()[:16]
     so = cache_dir() / f"fastloop-{key}.so"
-    if not (so.exists() and _ours(so.parent) and _ours(so)):
+    if not (so.exists() and owned_privately(so.parent) and owned_privately(so)):
         so = _compile(so)
         if so is None:
             return None
@@ -101,7 +101,7 @@ def library():
     return _lib
 
 
-def _ours(path: Path) -> bool:
+def owned_privately(path: Path) -> bool:
     """Owned by this user and writable by nobody else."""
     st = path.stat()
     return st.st_uid == os.getuid() and not st.st_mode & 0o022
@@ -116,7 +116,7 @@ def _compile(so: Path) -> Path | None:
         return None
     try:
         so.parent.mkdir(mode=0o700, parents=True, exist_ok=True)
-        if not _ours(so.parent):
+        if not owned_privately(so.parent):
             so = Path(tempfile.mkdtemp(prefix="cosim-fastloop-")) / so.name
     except OSError:
         so = Path(tempfile.mkdtemp(prefix="cosim-fastloop-")) / so.name

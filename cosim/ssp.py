@@ -46,7 +46,7 @@ from pathlib import Path
 from lxml import etree
 
 from .errors import SystemDescriptionError
-from .fastloop import cache_dir
+from .fastloop import cache_dir, owned_privately
 from .system import Component, Connection, Connector, LinearTransformation, System, Unit
 
 SSD_NS = "http://ssp-standard.org/SSP1/SystemStructureDescription"
@@ -162,11 +162,25 @@ def _short(message: str) -> str:
 
 
 def _extract(archive: Path) -> Path:
-    """Extract an .ssp once into a cache directory named by its content hash."""
+    """Extract an .ssp once into a cache directory named by its content hash.
+
+    The cache (``cosim.fastloop.cache_dir()``) is used only where it is this user's
+    alone: an extraction others could have written holds FMU binaries anyone may have
+    put there. Otherwise the archive is extracted into a new temporary directory.
+    """
     digest = hashlib.sha256(archive.read_bytes()).hexdigest()[:16]
     cache = cache_dir()
     target = cache / "ssp" / f"{archive.stem}-{digest}"
-    if (target / SSD_IN_SSP).is_file():
+    try:
+        _mkdir(cache)
+        private = owned_privately(cache) and owned_privately(_mkdir(cache / "ssp"))
+    except OSError:
+        private = False
+    if not private:
+        # a cache others can write to may hold FMUs anyone put there: extract afresh
+        cache = Path(tempfile.mkdtemp(prefix="cosim-ssp-"))
+        target = cache / "ssp" / f"{archive.stem}-{digest}"
+    elif (target / SSD_IN_SSP).is_file() and owned_privately(target):
         return target
     try:
         with zipfile.ZipFile(archive) as zf:
@@ -176,15 +190,17 @@ def _extract(archive: Path) -> Path:
             zf.extractall(tmp)
     except zipfile.BadZipFile:
         raise SystemDescriptionError(f"{archive}: not an SSP archive (not a zip file)") from None
-    try:  # another process may have won the race: keep its copy
+    try:
         tmp.rename(target)
     except OSError:
-        shutil.rmtree(tmp, ignore_errors=True)
+        if not ((target / SSD_IN_SSP).is_file() and owned_privately(target)):
+            return tmp           # the cached copy cannot be trusted: use this one
+        shutil.rmtree(tmp, ignore_errors=True)  # another process won the race: its copy
     return target
 
 
 def _mkdir(path: Path) -> Path:
-    path.mkdir(parents=True, exist_ok=True)
+    path.mkdir(mode=0o700, parents=True, exist_ok=True)
     return path
 
 

@@ -66,6 +66,25 @@ def test_round_trip_ssp_archive_holds_the_fmus(tmp_path):
     assert back.components["b"].source == "resources/B.fmu"
 
 
+def test_an_ssp_is_extracted_once_into_a_cache_of_this_users_alone(tmp_path, monkeypatch):
+    import os
+
+    cache = tmp_path / "cache"
+    monkeypatch.setenv("COSIM_CACHE", str(cache))
+    out = ssp.write(sample(tmp_path), tmp_path / "t.ssp")
+    first = ssp.read(out).components["b"].path
+    assert cache in first.parents and ssp.read(out).components["b"].path == first
+    # a cached extraction someone else could have written to is not used ...
+    first.write_bytes(b"planted")
+    os.chmod(first.parent.parent, 0o777)
+    again = ssp.read(out).components["b"].path
+    assert again != first and again.read_bytes() == b"not inspected here"
+    # ... nor a cache directory anyone can write to
+    os.chmod(cache, 0o777)
+    fresh = ssp.read(out).components["b"].path
+    assert cache not in fresh.parents and fresh.read_bytes() == b"not inspected here"
+
+
 def test_written_file_is_read_by_fmpy_independently(tmp_path):
     from fmpy.ssp.ssd import read_ssd
 
