@@ -17,8 +17,9 @@ import json
 import pstats
 import timeit
 
-FMI_LAYER = ("FMI calls: ctypes + PythonFMU C++ (self time of cosim/slave.py do_step and "
-             "of cosim/algorithm.py's get/set operations, which call the raw entry points)")
+FMI_LAYER = ("master's loop and FMI crossings: the C loop and the shim (self time of "
+             "cosim/fastloop.py's calls into C), or ctypes + PythonFMU (self time of the "
+             "Python loop's calls of the raw entry points)")
 ACTUATOR_LAYER = "actuator sub-steps (models/actuator.py, models/pneumatic.py)"
 LAYERS = (  # (layer, substring of the file path), first match wins
     (ACTUATOR_LAYER, "models/actuator.py"),
@@ -41,7 +42,11 @@ def _layer(filename, func):
         return FMI_LAYER
     # _Get.run/_Set.run call fmi2Get*/fmi2Set* directly (ctypes is not a profiled
     # entry): their self time is the FMI calls plus a loop of a few tuple unpackings
-    if filename.endswith("cosim/algorithm.py") and func == "run":
+    if filename.endswith("cosim/algorithm.py") and func in ("run", "step"):
+        return FMI_LAYER
+    # the C loop (cosim/fastloop.c) makes every call of a block: its self time is the
+    # loop, the shim and what is left of the crossing, the units' Python not included
+    if filename.endswith("cosim/fastloop.py") and func in ("run", "run_steps"):
         return FMI_LAYER
     for name, key in LAYERS:
         if key in where:
