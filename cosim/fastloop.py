@@ -30,6 +30,9 @@ from pathlib import Path
 import numpy as np
 
 SOURCE = Path(__file__).with_name("fastloop.c")
+#: No contraction of a*b + c into one fused multiply-add (gcc's default where the CPU
+#: has one, e.g. aarch64): the times t0 + (m + 1 - p)·delta must round as Python's do.
+CFLAGS = ("-shared", "-fPIC", "-O2", "-ffp-contract=off")
 _lib = None
 _tried = False
 
@@ -79,11 +82,12 @@ def library():
     if os.environ.get("COSIM_FASTLOOP", "1") == "0" or not sys.platform.startswith("linux"):
         return None
     source = SOURCE.read_bytes()
-    key = hashlib.sha256(source + sys.implementation.cache_tag.encode()
+    key = hashlib.sha256(source + " ".join(CFLAGS).encode()
+                         + sys.implementation.cache_tag.encode()
                          + os.uname().machine.encode()).hexdigest()[:16]
-    so = cache_dir() / f"fastloop-{key}.so"
+    so, private = cache_dir() / f"fastloop-{key}.so", False
     if not (so.exists() and owned_privately(so.parent) and owned_privately(so)):
-        so = _compile(so)
+        so, private = _compile(so)
         if so is None:
             return None
     try:
@@ -91,7 +95,7 @@ def library():
     except OSError:
         return None
     finally:
-        if so.parent.name.startswith("cosim-fastloop-"):  # a private one: mapped, not needed
+        if private:  # a directory of this process alone: the library is mapped, not needed
             shutil.rmtree(so.parent, ignore_errors=True)
     # no argtypes: CompiledTicks passes ctypes objects made once (a conversion of ten
     # arguments per base step would cost more than the call)
@@ -107,27 +111,30 @@ def owned_privately(path: Path) -> bool:
     return st.st_uid == os.getuid() and not st.st_mode & 0o022
 
 
-def _compile(so: Path) -> Path | None:
+def _compile(so: Path):
     """Compile the loop into ``so`` (or, where ``so``'s directory is not this user's
     alone, into a private temporary one: a library in a directory others can write to
-    is code anyone may have put there); return where it is, None if it cannot be."""
+    is code anyone may have put there). Returns ``(path, private)``, ``(None, False)``
+    if it cannot be compiled."""
     cc = shutil.which(os.environ.get("CC", "gcc"))
     if cc is None:
-        return None
+        return None, False
     try:
         so.parent.mkdir(mode=0o700, parents=True, exist_ok=True)
-        if not owned_privately(so.parent):
-            so = Path(tempfile.mkdtemp(prefix="cosim-fastloop-")) / so.name
+        private = not owned_privately(so.parent)
     except OSError:
+        private = True
+    if private:
         so = Path(tempfile.mkdtemp(prefix="cosim-fastloop-")) / so.name
     tmp = so.with_name(f"{so.name}.{os.getpid()}.tmp")
-    proc = subprocess.run([cc, "-shared", "-fPIC", "-O2", "-o", str(tmp), str(SOURCE)],
+    proc = subprocess.run([cc, *CFLAGS, "-o", str(tmp), str(SOURCE)],
                           capture_output=True, text=True)
     if proc.returncode != 0:
         tmp.unlink(missing_ok=True)
-        return None
-    os.replace(tmp, so)  # atomic: a concurrent process sees the whole library or none
-    return so
+        return None, False
+    os.chmod(tmp, 0o755)  # whatever the umask: writable by this user only
+    os.replace(tmp, so)   # atomic: a concurrent process sees the whole library or none
+    return so, private
 
 
 def _address(fn) -> int | None:

@@ -121,7 +121,7 @@ class MemoryRecorder(Observer):
     """
 
     def __init__(self, capacity: int = 1024):
-        self._capacity = capacity
+        self._capacity = max(1, int(capacity))
         self.columns: list[str] = []
         self.units: dict[str, str] = {}
         self.meta: dict = {}

@@ -424,6 +424,7 @@ class UnitSlave(Fmi2Slave):
                 r[-2] = 1.0
             if self.OUTPUTS_BEFORE_STEP and (r[-2] != 0.0 or r[-1] != 0.0):
                 self.compute_outputs()
+            r[-2] = 1.0          # from here the state moves: stale until recomputed
             self.advance(current_time, step_size)
             self.time = current_time + step_size
             if self._EAGER:
@@ -440,15 +441,18 @@ class UnitSlave(Fmi2Slave):
         """:meth:`do_step` for the shim's fast path, which cannot take an exception.
 
         Returns None when the step succeeded with nothing logged; else the FMI status to
-        return (ok with messages; fatal for a failed step, as PythonFMU reports every
-        exception), the messages left in the log queue for PythonFMU to deliver.
+        return (ok with messages; discard for a step ``do_step`` refused; fatal for a
+        failed one, as PythonFMU reports every exception), the messages left in the log
+        queue for PythonFMU to deliver.
         """
         try:
-            self.do_step(current_time, step_size)
+            done = self.do_step(current_time, step_size)
         except Exception as e:       # noqa: BLE001 (an FMU must not raise into C)
             if not isinstance(e, ValueError):   # do_step has logged those already
                 self.log(f"{type(e).__name__}: {e}", Fmi2Status.fatal)
             return int(Fmi2Status.fatal)
+        if not done:                 # as PythonFMU: a step refused is fmi2Discard
+            return int(Fmi2Status.discard)
         return int(Fmi2Status.ok) if self.log_queue else None
 
     # -- whole-instance FMU state -----------------------------------------------------
@@ -460,7 +464,11 @@ class UnitSlave(Fmi2Slave):
         # Copy again: the master may restore the same saved state more than once. The
         # values go into the array the shim points at, not into a new one.
         state = copy.deepcopy(state)
-        self._reals[:] = state.pop("_reals")
+        values = state.pop("_reals")
+        if len(values) != len(self._reals):  # the shim holds the array: never resize it
+            raise ValueError(f"{self.instance_name}: an FMU state of {len(values) - 2} "
+                             f"values, this unit has {len(self._reals) - 2}")
+        self._reals[:] = values
         self.__dict__.update(state)
 
     @staticmethod

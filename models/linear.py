@@ -5,6 +5,7 @@ integrated exactly by the matrix exponential of the augmented system. ``expm`` r
 per step size; afterwards a step is two small matrix-vector products.
 """
 import copy
+import math
 
 import numpy as np
 import scipy.linalg
@@ -49,8 +50,8 @@ def affine_function(rows, n_x, n_u):
     a few state and input values. Python runs that fastest as one straight-line
     expression per output with the constants as literals (``repr`` of a float is exact),
     so the expression is written once here and compiled: about a third of the time of
-    a loop over the rows, with the same products added in the same order (zero
-    coefficients are left out, which changes no finite sum).
+    a loop over the rows, with the same products added in the same order from 0.0
+    (zero coefficients are left out, which changes no finite sum).
 
     Parameters
     ----------
@@ -62,12 +63,14 @@ def affine_function(rows, n_x, n_u):
     names = [f"x{j}" for j in range(n_x)] + [f"u{k}" for k in range(n_u)]
     exprs = []
     for row in rows:
-        terms = [f"{float(c)!r} * {names[j]}" for j, c in enumerate(row) if c != 0.0]
-        exprs.append(" + ".join(terms) if terms else "0.0")
+        # from 0.0, as a sum does: a first product of -0.0 gives +0.0
+        terms = ["0.0"] + [f"{float(c)!r} * {names[j]}" for j, c in enumerate(row)
+                           if c != 0.0]
+        exprs.append(" + ".join(terms))
     unpack = "".join(f"    {', '.join(part)}, = {var}\n"
                      for part, var in ((names[:n_x], "x"), (names[n_x:], "u")) if part)
     source = f"def f(x, u):\n{unpack}    return [{', '.join(exprs)}]\n"
-    scope = {}
+    scope = {"inf": math.inf, "nan": math.nan}   # what repr writes for them
     exec(compile(source, "<models.linear.affine_function>", "exec"), scope)
     return scope["f"]
 

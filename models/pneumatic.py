@@ -284,7 +284,7 @@ def held_rates(p, v_reg, p_supply, height, height_rate):
                      else scale * sqrt(unchoked * (r ** e1 - r ** e2)))
         elif AP < 0.0:      # vent the chamber at Tb to atmosphere
             if p_atm >= pb:
-                m = 0.0
+                m = -0.0    # -orifice_mass_flow(...) of no flow
             else:
                 r = p_atm / pb
                 scale = Cd * -AP * pb / sqrt(R * Tb)

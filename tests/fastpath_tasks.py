@@ -92,6 +92,7 @@ def quarter_car(fmu):
     for k in range(20):
         f.doStep(currentCommunicationPoint=k * 1e-3, communicationStepSize=1e-3)
     out["after_steps"] = u.counts()
+    out["last_successful_time"] = _last_successful_time(f)
     out["states"] = u.get("z_s", "v_s", "z_u", "v_u", "defl", "defl_rate")
     out["after_state_gets"] = u.counts()
     u.set(F_tyre=-800.0, F_act=250.0)     # new inputs: the accelerations feed through
@@ -170,3 +171,17 @@ def failing_step(fmu):
                   ctypes.c_double(1e-3), 1)
     shutil.rmtree(u.dir, ignore_errors=True)
     return {"status": int(status), "messages": u.messages}
+
+
+def _last_successful_time(f):
+    """fmi2GetRealStatus(fmi2LastSuccessfulTime) of an fmpy instance."""
+    import ctypes
+
+    from fmpy.fmi2 import fmi2LastSuccessfulTime
+
+    fn = f.dll["fmi2GetRealStatus"]
+    fn.restype = ctypes.c_int
+    value = ctypes.c_double(float("nan"))
+    status = fn(ctypes.c_void_p(f.component), ctypes.c_int(fmi2LastSuccessfulTime),
+                ctypes.byref(value))
+    return int(status), value.value

@@ -179,3 +179,18 @@ def test_a_run_extracts_no_other_platforms_binaries_and_no_documentation():
     assert _needed_here("modelDescription.xml") and _needed_here(here)
     assert _needed_here("resources/pkg/mod.py") and _needed_here("sources/model.c")
     assert not _needed_here(other) and not _needed_here("documentation/index.html")
+
+
+def test_the_memory_recorder_keeps_blocks_and_samples_whatever_its_first_capacity():
+    from cosim.observers import MemoryRecorder
+
+    for capacity in (0, 1, 3):
+        rec = MemoryRecorder(capacity=capacity)
+        rec.start(["a", "b"], {}, {})
+        rec.observe(0.0, np.array([1.0, 2.0]))
+        t = np.arange(1, 8) * 0.5
+        rec.observe_block(t, np.stack([t, -t], axis=1))
+        rec.observe(4.0, np.array([9.0, 9.0]))
+        data = rec.data
+        assert list(data["time"]) == [0.0, *t, 4.0]
+        assert list(data["a"]) == [1.0, *t, 9.0] and list(data["b"]) == [2.0, *(-t), 9.0]

@@ -67,6 +67,24 @@ def test_real_gets_input_sets_and_steps_bypass_pythonfmu_with_the_shim(runs):
     assert calls(plain, "after_feedthrough") == {"get_real": 4, "set_real": 3, "steps": 0}
 
 
+def test_the_last_successful_time_is_that_of_the_steps_made(runs):
+    # 20 steps of 1 ms from 0: PythonFMU notes 0.02 s; the shim's steps bypass that note
+    # and answer fmi2GetRealStatus(fmi2LastSuccessfulTime) themselves
+    for kind in ("shim", "plain"):
+        status, t = runs[kind]["last_successful_time"]
+        assert status == 0 and t == pytest.approx(0.02, rel=1e-12), kind
+
+
+def test_a_state_of_another_length_is_refused_not_written_over_the_array():
+    from fmus.tyre import Tyre
+
+    slave = Tyre(instance_name="t", resources=None)
+    state = slave._get_fmu_state()
+    state["_reals"] = state["_reals"][:-1]
+    with pytest.raises(ValueError, match="an FMU state of"):
+        slave._set_fmu_state(state)
+
+
 @pytest.mark.parametrize("kind", ["shim", "plain"])
 def test_feedthrough_outputs_follow_the_inputs_set_last(runs, kind):
     r = runs[kind]

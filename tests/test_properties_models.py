@@ -149,6 +149,17 @@ def test_compiled_affine_map_is_the_matrix_product(rows, seed):
     assert np.all(np.abs(np.array(got) - want) <= (n + m) * np.finfo(float).eps * scale)
 
 
+def test_compiled_affine_map_sums_from_zero_and_takes_non_finite_constants():
+    import math as _math
+
+    f = affine_function([[-2.0, 0.0], [_math.inf, 1.0], [_math.nan, 0.0]], 1, 1)
+    y = f([0.0], [3.0])
+    assert y[0] == 0.0 and _math.copysign(1.0, y[0]) == 1.0   # 0.0 + (-0.0), as sum()
+    assert y[1] != y[1]                                         # inf * 0 is nan
+    assert _math.isnan(y[2])
+    assert f([1.0], [3.0])[1] == _math.inf
+
+
 # ----------------------------------------------------------------------- orifice
 
 PARAMS = st.builds(PneumaticParams, gamma=st.floats(1.1, 1.67), Cd=st.floats(0.3, 1.0),

@@ -304,6 +304,8 @@ static int fast_sync(const Fast *f)
 typedef struct {
     fmi2Component real;          /* PythonFMU's instance */
     Fast fast;
+    int stepped;                 /* a fast step succeeded: last_time is the answer to */
+    double last_time;            /* fmi2GetRealStatus(fmi2LastSuccessfulTime) */
 } Instance;
 
 /* The cached entry points of the hot calls (resolve() would look them up each time). */
@@ -323,10 +325,12 @@ void pneusim_fast_register(double *values, size_t n, const unsigned char *flags,
     pending.slave = slave;
 }
 
+static const Fast no_fast;       /* all NULL: no fast path */
+
 static void take_pending(Instance *in)
 {
     in->fast = pending;
-    pending.values = NULL;
+    pending = no_fast;
 }
 
 /* 1: all of vr read from the array; 0: not (stale values, or not ours to serve). */
@@ -365,7 +369,7 @@ static int fast_get(const Fast *f, const fmi2ValueReference vr[], size_t n, fmi2
 static int fast_step(const Fast *f, fmi2Component real, double t, double h,
                      fmi2Status *status)
 {
-    if (!f->slave || !py.step_name || !real_get_real)
+    if (!f->values || !f->slave || !py.step_name || !real_get_real)
         return 0;
     int gil = py.gil_ensure();
     void *a = py.float_from(t), *b = py.float_from(h);
@@ -426,7 +430,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType,
         Instance *in = calloc(1, sizeof *in);
         if (!in)
             return NULL;
-        pending.values = NULL;
+        pending = no_fast;
         in->real = fn(instanceName, fmuType, fmuGUID, fmuResourceLocation, functions,
                       visible, loggingOn);
         take_pending(in);
@@ -487,9 +491,15 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noPri
 {
     if (!c)
         return fmi2Error;
+    Instance *in = c;
     fmi2Status status;
-    if (fast_step(&((Instance *)c)->fast, REAL(c), t, h, &status))
+    if (fast_step(&in->fast, in->real, t, h, &status)) {
+        if (status <= fmi2Warning) {  /* what PythonFMU's wrapper would have noted */
+            in->stepped = 1;
+            in->last_time = t + h;
+        }
         return status;
+    }
     if (!real_do_step && !(real_do_step = (fmi2DoStepTYPE *)resolve("fmi2DoStep")))
         return fmi2Error;
     return real_do_step(REAL(c), t, h, noPrior);
@@ -502,8 +512,9 @@ fmi2Status fmi2Reset(fmi2Component c)
         return fmi2Error;
     /* PythonFMU makes a new Python instance, which registers its own array */
     Instance *in = c;
-    in->fast.values = NULL;
-    pending.values = NULL;
+    in->fast = no_fast;
+    in->stepped = 0;
+    pending = no_fast;
     fmi2Status status = fn(in->real);
     take_pending(in);
     return status;
@@ -561,7 +572,18 @@ FORWARD(fmi2GetRealOutputDerivatives,
         (REAL(c), vr, n, order, v))
 FORWARD(fmi2CancelStep, (fmi2Component c), (REAL(c)))
 FORWARD(fmi2GetStatus, (fmi2Component c, const fmi2StatusKind s, fmi2Status *v), (REAL(c), s, v))
-FORWARD(fmi2GetRealStatus, (fmi2Component c, const fmi2StatusKind s, fmi2Real *v), (REAL(c), s, v))
+fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *v)
+{
+    fmi2GetRealStatusTYPE *fn = (fmi2GetRealStatusTYPE *)resolve("fmi2GetRealStatus");
+    if (!c)
+        return fmi2Error;
+    Instance *in = c;
+    if (s == fmi2LastSuccessfulTime && in->stepped && v) {
+        *v = in->last_time;  /* the fast steps bypass PythonFMU's own record of it */
+        return fmi2OK;
+    }
+    return fn ? fn(in->real, s, v) : fmi2Error;
+}
 FORWARD(fmi2GetIntegerStatus, (fmi2Component c, const fmi2StatusKind s, fmi2Integer *v),
         (REAL(c), s, v))
 FORWARD(fmi2GetBooleanStatus, (fmi2Component c, const fmi2StatusKind s, fmi2Boolean *v),
