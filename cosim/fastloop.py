@@ -130,7 +130,10 @@ def _compile(so: Path):
     proc = subprocess.run([cc, *CFLAGS, "-o", str(tmp), str(SOURCE)],
                           capture_output=True, text=True)
     if proc.returncode != 0:
-        tmp.unlink(missing_ok=True)
+        if private:
+            shutil.rmtree(so.parent, ignore_errors=True)
+        else:
+            tmp.unlink(missing_ok=True)
         return None, False
     os.chmod(tmp, 0o755)  # whatever the umask: writable by this user only
     os.replace(tmp, so)   # atomic: a concurrent process sees the whole library or none

@@ -33,6 +33,7 @@ written for libcosim keep their steps.
 """
 from __future__ import annotations
 
+import atexit
 import hashlib
 import math
 import os
@@ -177,8 +178,10 @@ def _extract(archive: Path) -> Path:
     except OSError:
         private = False
     if not private:
-        # a cache others can write to may hold FMUs anyone put there: extract afresh
+        # a cache others can write to may hold FMUs anyone put there: extract afresh,
+        # into a directory of this process, removed when it exits
         cache = Path(tempfile.mkdtemp(prefix="cosim-ssp-"))
+        atexit.register(shutil.rmtree, cache, True)
         target = cache / "ssp" / f"{archive.stem}-{digest}"
     elif (target / SSD_IN_SSP).is_file() and owned_privately(target):
         return target
