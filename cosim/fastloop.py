@@ -86,7 +86,7 @@ def library():
                          + sys.implementation.cache_tag.encode()
                          + os.uname().machine.encode()).hexdigest()[:16]
     so, private = cache_dir() / f"fastloop-{key}.so", False
-    if not (so.exists() and owned_privately(so.parent) and owned_privately(so)):
+    if not _trusted(so):
         so, private = _compile(so)
         if so is None:
             return None
@@ -109,6 +109,15 @@ def owned_privately(path: Path) -> bool:
     """Owned by this user and writable by nobody else."""
     st = path.stat()
     return st.st_uid == os.getuid() and not st.st_mode & 0o022
+
+
+def _trusted(so: Path) -> bool:
+    """A compiled loop there to load: present, and it and its directory private. A
+    cache that cannot even be looked into (``$COSIM_CACHE`` unreadable) is not."""
+    try:
+        return so.is_file() and owned_privately(so.parent) and owned_privately(so)
+    except OSError:
+        return False
 
 
 def _compile(so: Path):
@@ -205,26 +214,36 @@ class CompiledTicks:
         compiled._keep += keep
         return compiled
 
+    def _constants(self, cycle, t0, delta):
+        """The arguments both C functions share, as ctypes objects made once per run
+        (``cycle``, ``t0``, ``delta`` do not change within one): phases, cycle, y, tick,
+        t0, delta, time, failure, timer."""
+        key = (cycle, t0, delta)
+        if self._args is None or self._args[0] != key:
+            timer = None if TIMER is None else ctypes.byref(TIMER)
+            self._args = (key, (ctypes.byref(self._phases), ctypes.c_longlong(cycle),
+                                ctypes.c_void_p(self._y.ctypes.data),
+                                ctypes.byref(self._tick), ctypes.c_double(t0),
+                                ctypes.c_double(delta), ctypes.byref(self._time),
+                                ctypes.byref(self._failure), timer))
+        return self._args[1]
+
+    def _failed(self, rc):
+        f = self._failure
+        return None if rc == 0 else (f.tick, f.kind, f.index, f.status)
+
     def run(self, tick, end, cycle, t0, delta):
         """Run micro-ticks ``tick .. end - 1``; return ``(tick, time, failure)``.
 
         ``failure`` is None, or ``(tick, kind, index, status)``: kind 1 a step (index
         into the phase's steppers), 2 a get or set (index into its program).
         """
-        args = self._args
-        if args is None or args[-1] != (cycle, t0, delta):
-            timer = None if TIMER is None else ctypes.byref(TIMER)
-            args = self._args = ((ctypes.byref(self._phases), ctypes.c_longlong(cycle),
-                                  ctypes.c_void_p(self._y.ctypes.data),
-                                  ctypes.byref(self._tick), self._end, ctypes.c_double(t0),
-                                  ctypes.c_double(delta), ctypes.byref(self._time),
-                                  ctypes.byref(self._failure), timer), (cycle, t0, delta))
+        phases, cyc, y, tick_ref, t0_, delta_, time_ref, failure_ref, timer = \
+            self._constants(cycle, t0, delta)
         self._tick.value, self._end.value = tick, end
-        rc = self._fn(*args[0])
-        if rc == 0:
-            return self._tick.value, self._time.value, None
-        f = self._failure
-        return self._tick.value, self._time.value, (f.tick, f.kind, f.index, f.status)
+        rc = self._fn(phases, cyc, y, tick_ref, self._end, t0_, delta_, time_ref,
+                      failure_ref, timer)
+        return self._tick.value, self._time.value, self._failed(rc)
 
     def run_steps(self, tick, per_step, cycle, t0, delta, rec, times, rows):
         """Run ``len(times)`` whole base steps from ``tick``, sampling ``y[rec]`` after
@@ -232,9 +251,8 @@ class CompiledTicks:
 
         Returns ``(tick, time, steps done, failure)``; ``failure`` as in :meth:`run`.
         """
-        self.run(tick, tick, cycle, t0, delta)   # makes the constant arguments
-        (phases, cyc, y, tick_ref, _end, t0_, delta_, time_ref, failure_ref,
-         timer), _ = self._args
+        phases, cyc, y, tick_ref, t0_, delta_, time_ref, failure_ref, timer = \
+            self._constants(cycle, t0, delta)
         done = ctypes.c_longlong(0)
         self._tick.value = tick
         rc = self._steps_fn(phases, cyc, y, tick_ref, ctypes.c_longlong(per_step),
@@ -242,6 +260,4 @@ class CompiledTicks:
                             failure_ref, timer, ctypes.c_void_p(rec.ctypes.data),
                             ctypes.c_size_t(len(rec)), ctypes.c_void_p(times.ctypes.data),
                             ctypes.c_void_p(rows.ctypes.data), ctypes.byref(done))
-        f = self._failure
-        failure = None if rc == 0 else (f.tick, f.kind, f.index, f.status)
-        return self._tick.value, self._time.value, done.value, failure
+        return self._tick.value, self._time.value, done.value, self._failed(rc)

@@ -16,13 +16,14 @@ A unit implements three hooks:
 
 Every Real variable lives in one array of doubles, ``_reals``, indexed by value
 reference (the attribute of a Real variable is a property over its slot), with two
-flags after the last slot: *outputs stale* (after a parameter change, a state restore,
+flags after the last slot (``DIRTY``, ``STALE``): *outputs stale* (after a parameter change, a state restore,
 or a step of a unit whose outputs all feed through) and *feedthrough stale* (after an
 input was set: only the outputs that declare a dependency on inputs are out of date).
 A get recomputes the outputs when a flag says so, so a feedthrough output always
 reflects the inputs set last. ``do_step`` computes the outputs at its end (they are
-read next) unless every output feeds through; it computes them first only if the unit
-sets ``OUTPUTS_BEFORE_STEP`` (its ``advance`` reads what ``compute_outputs`` sets).
+read next) unless every output feeds through (a unit may leave the feedthrough ones to
+the first get: ``compute_after_step``); it computes them first only if the unit sets
+``OUTPUTS_BEFORE_STEP`` (its ``advance`` reads what ``compute_outputs`` sets).
 
 The array is what makes the FMI calls of a master cheap: the libpython shim of our
 builds (``fmus/shim``) serves ``fmi2GetReal`` from it and writes ``fmi2SetReal`` of
@@ -55,6 +56,9 @@ _DEFAULT_START = {"Real": 0.0, "Integer": 0, "Boolean": False, "String": ""}
 _CAST = {"Real": float, "Integer": int, "Boolean": bool, "String": str}
 # Attributes of a slave that are bookkeeping of the PythonFMU loader, not model state.
 _NOT_STATE = frozenset({"log_queue"})
+# The two flags after the value slots of _reals, shared with the shim (same places):
+DIRTY = -2   # all outputs need recomputing (parameters, state or model objects changed)
+STALE = -1   # an input was set since: the outputs that feed through need recomputing
 # Per value reference, for the shim's fast path (fmus/shim/shim.c, same values):
 FAST_REAL = 1         # a Real variable: fmi2GetReal may read its slot
 FAST_INPUT = 2        # a Real input: fmi2SetReal may write its slot
@@ -248,29 +252,8 @@ class UnitSlave(Fmi2Slave):
             setattr(self, v.attr, _DEFAULT_START[v.type] if v.start is None else v.start)
         self.time = 0.0
         self._built = False    # model objects made from the current parameters
-        self._dirty = True     # outputs need recomputing from state and inputs
+        self._reals[DIRTY] = 1.0
         self._register_fast_path()
-
-    # -- the flags after the value slots, shared with the shim -----------------------
-    @property
-    def _dirty(self):
-        """All outputs need recomputing (parameters, state or the model objects changed)."""
-        return self._reals[-2] != 0.0
-
-    @_dirty.setter
-    def _dirty(self, value):
-        self._reals[-2] = 1.0 if value else 0.0
-        if not value:
-            self._reals[-1] = 0.0
-
-    @property
-    def _stale_inputs(self):
-        """An input was set since the outputs were computed (feedthrough ones are stale)."""
-        return self._reals[-1] != 0.0
-
-    @_stale_inputs.setter
-    def _stale_inputs(self, value):
-        self._reals[-1] = 1.0 if value else 0.0
 
     def _register_fast_path(self):
         """Give the shim of this FMU (if it has one) the address of ``_reals`` and self.
@@ -316,6 +299,13 @@ class UnitSlave(Fmi2Slave):
         since :meth:`compute_outputs`); by default all of them."""
         self.compute_outputs()
 
+    def compute_after_step(self):
+        """Set the outputs at the end of a step; return True if the feedthrough ones
+        were left out (they are then computed by :meth:`compute_feedthrough` at the
+        first get). By default all of them are computed."""
+        self.compute_outputs()
+        return False
+
     def advance(self, t, h):
         """Advance the state from ``t`` to ``t + h`` s with the inputs held."""
 
@@ -337,19 +327,17 @@ class UnitSlave(Fmi2Slave):
         return tables
 
     def _sync(self):
-        # the flags read and written in the array itself (_dirty, _stale_inputs): this
-        # and do_step run at every step, and a property costs a Python call
         r = self._reals
         if not self._built:
             self.build()
             self._built = True
-            r[-2] = 1.0
-        if r[-2] != 0.0:
+            r[DIRTY] = 1.0
+        if r[DIRTY] != 0.0:
             self.compute_outputs()
-            r[-2] = r[-1] = 0.0
-        elif r[-1] != 0.0:
+            r[DIRTY] = r[STALE] = 0.0
+        elif r[STALE] != 0.0:
             self.compute_feedthrough()
-            r[-1] = 0.0
+            r[STALE] = 0.0
 
     def _get(self, type_, vrs):
         if not vrs:       # nothing asked: the shim's way to have PythonFMU flush the log
@@ -373,9 +361,9 @@ class UnitSlave(Fmi2Slave):
                                 f"settable {type_} variable") from None
             if vr in params:
                 self._built = False
-                self._dirty = True
+                self._reals[DIRTY] = 1.0
             else:
-                self._stale_inputs = True
+                self._reals[STALE] = 1.0
 
     def get_real(self, vrs):
         return self._get("Real", vrs)
@@ -416,22 +404,23 @@ class UnitSlave(Fmi2Slave):
             raise
 
     def do_step(self, current_time, step_size):
-        r = self._reals      # [-2]: _dirty, [-1]: _stale_inputs (see _sync)
+        r = self._reals
         try:
             if not self._built:
                 self.build()
                 self._built = True
-                r[-2] = 1.0
-            if self.OUTPUTS_BEFORE_STEP and (r[-2] != 0.0 or r[-1] != 0.0):
+                r[DIRTY] = 1.0
+            if self.OUTPUTS_BEFORE_STEP and (r[DIRTY] != 0.0 or r[STALE] != 0.0):
                 self.compute_outputs()
-            r[-2] = 1.0          # from here the state moves: stale until recomputed
+            r[DIRTY] = 1.0       # from here the state moves: stale until recomputed
             self.advance(current_time, step_size)
             self.time = current_time + step_size
             if self._EAGER:
-                self.compute_outputs()
-                r[-2] = r[-1] = 0.0
-            else:
-                r[-2] = 1.0
+                # the outputs read next; the feedthrough ones are left to the first get,
+                # after the master has set the inputs (computing them here too is work
+                # done twice, at every step)
+                r[STALE] = 1.0 if self.compute_after_step() else 0.0
+                r[DIRTY] = 0.0
         except ValueError as e:   # the models' one-line errors (bad input, parameter)
             self.log(f"{self.instance_name}: {e}", Fmi2Status.error)
             raise
@@ -494,8 +483,9 @@ class LinearSlave(UnitSlave):
     """A unit wrapping a ``models.linear.LinearUnit``: exact ZOH steps, ``y = Cx + Du``.
 
     Subclasses set ``INPUTS`` and ``OUTPUTS`` (attribute names in the order of the
-    unit's ``u`` and ``y``) and ``make_unit()``. After an input was set only the
-    outputs that feed through (those with ``depends``) are computed again.
+    unit's ``u`` and ``y``) and ``make_unit()``. A step computes the outputs that do
+    not feed through; the others (those with ``depends``) are computed at the first
+    get, after the master has set the inputs, and again after every input set.
     """
 
     INPUTS: ClassVar[tuple[str, ...]] = ()
@@ -508,7 +498,9 @@ class LinearSlave(UnitSlave):
         cls._IN_VR = tuple(vr[n] for n in cls.INPUTS)
         cls._OUT_VR = tuple(vr[n] for n in cls.OUTPUTS)
         ft = tuple(i for i, n in enumerate(cls.OUTPUTS) if deps[n])
+        state = tuple(i for i, n in enumerate(cls.OUTPUTS) if not deps[n])
         cls._FT_ROWS, cls._FT_VR = ft, tuple(cls._OUT_VR[i] for i in ft)
+        cls._STATE_ROWS, cls._STATE_VR = state, tuple(cls._OUT_VR[i] for i in state)
 
     def make_unit(self):
         """Return the ``LinearUnit`` for the current parameters."""
@@ -528,8 +520,15 @@ class LinearSlave(UnitSlave):
             b[i] = y
 
     def compute_feedthrough(self):
+        self._compute_rows(self._FT_ROWS, self._FT_VR)
+
+    def compute_after_step(self):
+        self._compute_rows(self._STATE_ROWS, self._STATE_VR)
+        return bool(self._FT_ROWS)
+
+    def _compute_rows(self, rows, vrs):
         b = self._reals
-        for i, y in zip(self._FT_VR, self.unit.output_values(self._u(), self._FT_ROWS)):
+        for i, y in zip(vrs, self.unit.output_values(self._u(), rows)):
             b[i] = y
 
     def advance(self, t, h):

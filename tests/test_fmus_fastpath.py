@@ -169,6 +169,8 @@ def test_outputs_declared_without_inputs_do_not_change_when_inputs_are_set(cls):
     which is right only if ``depends`` is truthful: recomputing everything must give
     the same values, and the feedthrough ones (``compute_feedthrough``) must equal a
     full recomputation too."""
+    from fmus.base import DIRTY
+
     slave = cls(instance_name="t", resources=None)
     slave.setup_experiment(0.0)
     slave.exit_initialization_mode()
@@ -184,7 +186,7 @@ def test_outputs_declared_without_inputs_do_not_change_when_inputs_are_set(cls):
                    [1.1 * v.start + 0.01 * (i + 1) for i, (_, v) in enumerate(inputs)])
     served = {v.name: slave._reals[vr] for vr, v in outputs if not v.depends}
     synced = dict(zip([v.name for _, v in outputs], slave.get_real(out_vrs)))
-    slave._dirty = True
+    slave._reals[DIRTY] = 1.0          # force a full recomputation
     full = dict(zip([v.name for _, v in outputs], slave.get_real(out_vrs)))
     assert {n: synced[n] for n in served} == served
     assert synced == full
