@@ -23,7 +23,7 @@ $(STAMP): pyproject.toml
 
 # The build is reproducible (GUIDs derived from the sources), so rebuilding is cheap and safe.
 $(FMUS)/.built: $(STAMP) $(SOURCES)
-	$(VENV)/bin/cosim build --out $(FMUS)
+	$(VENV)/bin/pneusim build --out $(FMUS)
 	touch $@
 
 fmus: $(FMUS)/.built
@@ -33,7 +33,7 @@ thirdparty: $(STAMP)
 	$(PY) -m examples.thirdparty.build --out build/thirdparty
 
 demo: fmus
-	$(VENV)/bin/cosim paper --out out/paper
+	$(VENV)/bin/pneusim paper --out out/paper
 
 # One BLAS thread per test worker: two workers on two cores, and OpenBLAS threads on
 # small matrices only contend (expm of 5x5 measured 4-100x slower under load).

@@ -1,4 +1,7 @@
-"""The ``cosim`` command line: run | info | check | export | build | paper.
+"""The ``cosim`` command line: run | info | check | export.
+
+A master any FMU user can run: it knows no unit of this project. Building the project's
+FMUs and its paper report are the workbench's own jobs (``pneusim``, examples/cli.py).
 
 Every user error (a :class:`~cosim.errors.CosimError`) is one line on stderr,
 ``cosim: error: ...``, and exit status 2, without a traceback; warnings go to stderr as
@@ -13,7 +16,7 @@ import sys
 import warnings
 from pathlib import Path
 
-from .errors import CosimError, SystemDescriptionError, check_writable, filling, writing
+from .errors import CosimError, SystemDescriptionError, check_writable, writing
 
 
 class _Parser(argparse.ArgumentParser):
@@ -65,10 +68,6 @@ def _parser() -> argparse.ArgumentParser:
     export = sub.add_parser("export", help="write a system as an .ssp with its FMUs")
     export.add_argument("system")
     export.add_argument("--out", required=True)
-    build = sub.add_parser("build", help="build the project's FMUs")
-    build.add_argument("--out", default="build/fmus")
-    paper = sub.add_parser("paper", help="run the paper's scenarios and write the report")
-    paper.add_argument("--out", default="out/paper")
     return p
 
 
@@ -185,25 +184,4 @@ def _export(args) -> int:
     return 0
 
 
-def _build(args) -> int:
-    from fmus.build import build_all  # the top floor may call the FMU build
-
-    check_writable(args.out, directory=True)
-    with filling(args.out):  # the build's own writes do not name their files
-        paths = build_all(Path(args.out))
-    for path in paths:
-        print(path)
-    return 0
-
-
-def _paper(args) -> int:
-    from examples.paper import main as paper_main
-
-    check_writable(args.out, directory=True)
-    with filling(args.out):  # the pipeline's own writes do not name their files
-        paper_main(Path(args.out))
-    return 0
-
-
-_COMMANDS = {"run": _run, "info": _info, "check": _check, "export": _export,
-             "build": _build, "paper": _paper}
+_COMMANDS = {"run": _run, "info": _info, "check": _check, "export": _export}

@@ -123,7 +123,7 @@ def _load(comp: Component, system: System, report: CheckReport):
 
 def _missing_fmu(comp: Component, path: Path, system: System) -> str:
     """Why ``comp``'s FMU file is missing and what to do: the closest .fmu names where
-    it was looked for (a misspelt source), ``cosim build`` when our build directory
+    it was looked for (a misspelt source), ``pneusim build`` when our build directory
     holds no FMU at all, the archive's content for an FMU missing from an .ssp."""
     where = f"component {comp.name!r}" + (f" in {system.origin}" if system.origin else "")
     extracted = system.source_file.parent if system.archive is not None else None
@@ -139,7 +139,7 @@ def _missing_fmu(comp: Component, path: Path, system: System) -> str:
                 f"{_closest(path.name, fmus, f'{shown} has', closest=f'closest in {shown}')}")
     if "build/fmus" in path.as_posix():
         state = "does not exist" if not path.parent.is_dir() else "holds no FMU"
-        return f"{where}: FMU {comp.source} not found ({path.parent} {state}): run `cosim build` first"
+        return f"{where}: FMU {comp.source} not found ({path.parent} {state}): run `pneusim build` first"
     return f"{where}: FMU {comp.source} not found ({path}); fix its source"
 
 

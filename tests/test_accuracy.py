@@ -17,7 +17,7 @@ from tests.reference import quarter_car_lqr_gain
 
 FMUS = ROOT / "build" / "fmus"
 pytestmark = pytest.mark.skipif(not (FMUS / "QuarterCar.fmu").exists(),
-                                reason="run `cosim build` first (build/fmus)")
+                                reason="run `pneusim build` first (build/fmus)")
 BUMP = {"road.kind": "bump", "road.amplitude": 0.05, "road.t0": 0.1, "road.duration": 0.25}
 ISO = {"road.kind": "iso8608", "road.iso_class": "C", "road.speed": 60 / 3.6, "road.seed": 0}
 STEPS = (1e-3, 5e-4, 2.5e-4)

@@ -22,7 +22,7 @@ from tests.fresh import ROOT, run_fresh
 FMUS = ROOT / "build" / "fmus"
 EXAMPLES = ROOT / "examples"
 needs_fmus = pytest.mark.skipif(not (FMUS / "PneumaticActuator.fmu").exists(),
-                                reason="run `cosim build` first (build/fmus)")
+                                reason="run `pneusim build` first (build/fmus)")
 
 
 # -- pure helpers -----------------------------------------------------------------------

@@ -136,14 +136,14 @@ def test_missing_fmu_under_build_fmus_says_run_cosim_build(tmp_path, made):
     s = System("t", source_file=tmp_path / "examples" / "x.ssd")
     s.add_component("road", "../build/fmus/Road.fmu")
     r = inspect.resolve(s)
-    assert len(r.errors) == 1 and r.errors[0].endswith("run `cosim build` first")
+    assert len(r.errors) == 1 and r.errors[0].endswith("run `pneusim build` first")
     assert "component 'road'" in r.errors[0]
     with pytest.raises(FmuLoadError):
         r.raise_if_errors()
 
 
 def test_misspelt_fmu_source_gets_the_closest_fmus_and_one_error(tmp_path):
-    # a typo in a built directory: the closest names there, not "run `cosim build`",
+    # a typo in a built directory: the closest names there, not "run `pneusim build`",
     # and one error for the FMU, none for each of its connections
     build = tmp_path / "build" / "fmus"
     build.mkdir(parents=True)
@@ -274,7 +274,7 @@ def test_export_ssp_is_read_by_fmpy_with_fmus_inside(fmus, tmp_path):
 
 ROOT = Path(__file__).resolve().parent.parent
 needs_fmus = pytest.mark.skipif(not (ROOT / "build" / "fmus" / "QuarterCar.fmu").exists(),
-                                reason="run `cosim build` first (build/fmus)")
+                                reason="run `pneusim build` first (build/fmus)")
 
 
 @pytest.fixture

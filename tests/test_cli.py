@@ -141,7 +141,7 @@ def test_info_check_and_export_then_run_the_archive(systems, tmp_path):
     (["run", "{chain}", "--record", "gain.nothing"], ["'gain'", "'nothing'"]),
     (["run", "{chain}", "--record", "gainy"], ["COMPONENT.VARIABLE"]),
     (["run", "{chain}", "--out", "{dir}/x.txt"], ["--out", ".csv"]),
-    (["run", "{missing}"], ["'road'", "run `cosim build` first"]),
+    (["run", "{missing}"], ["'road'", "run `pneusim build` first"]),
     (["run", "{out_to_out}"], ["gain.y", "output"]),
     (["check", "{out_to_out}"], ["gain.y", "output"]),
     (["run", "{failing}"], ["'gain'", "t = 0.004 s", "fmi2DoStep"]),
@@ -182,7 +182,7 @@ def test_misspelt_fmu_source_is_one_error_not_one_per_connection(systems):
     assert check.returncode == 2
     errors = [line for line in check.stdout.splitlines() if line.startswith("error:")]
     assert len(errors) == 1 and "closest in fmus: 'CosimTestBlock.fmu'" in errors[0], check.stdout
-    assert "cosim build" not in check.stdout and check.stdout.endswith("1 error(s)\n")
+    assert "pneusim build" not in check.stdout and check.stdout.endswith("1 error(s)\n")
     assert "warning: input gain.u" not in check.stdout  # its source is the missing FMU
 
 
@@ -194,8 +194,6 @@ def test_misspelt_fmu_source_is_one_error_not_one_per_connection(systems):
     (["run", "{chain}", "--out", "{file}/deeper/x.csv"], ["{file}/deeper/x.csv: {file}: Not a directory"]),
     (["run", "{chain}", "--out", "{dir}"], ["cannot write {dir}: Is a directory"]),
     (["export", "{chain}", "--out", "{file}/q.ssp"], ["cannot write {file}/q.ssp: {file}: Not a directory"]),
-    (["build", "--out", "{file}"], ["cannot write {file}: Not a directory"]),
-    (["paper", "--out", "{file}"], ["cannot write {file}: Not a directory"]),
 ])
 def test_unwritable_output_path_is_one_line(systems, args, fragments):
     proc = cosim(*[a.format(**systems) for a in args])
@@ -232,30 +230,24 @@ def test_a_full_disk_is_one_line_naming_the_file(systems, tmp_path):
     assert_user_error(proc, "cannot write s.csv: No space left on device")
 
 
-def test_an_oserror_elsewhere_is_not_taken_for_an_output_error(monkeypatch, tmp_path, capsys):
-    from fmus import build as fmu_build
-
+def test_an_oserror_elsewhere_is_not_taken_for_an_output_error(monkeypatch, tmp_path):
     from cosim import cli
 
-    out = tmp_path / "out"
     elsewhere = FileNotFoundError(2, "No such file or directory", str(tmp_path / "model.fmu"))
 
-    def raising(exc):
-        def command(*args, **kwargs):
-            raise exc
-        return command
-    monkeypatch.setitem(cli._COMMANDS, "export", raising(elsewhere))
+    def raising(*args, **kwargs):
+        raise elsewhere
+    monkeypatch.setitem(cli._COMMANDS, "export", raising)
     with pytest.raises(FileNotFoundError):  # a bug keeps its traceback
         cli.main(["export", "x.ssd", "--out", str(tmp_path / "x.ssp")])
-    # the FMU build does not name its files: an OSError in its directory is the user's
-    monkeypatch.setattr(fmu_build, "build_all", raising(elsewhere))
-    with pytest.raises(FileNotFoundError):
-        cli.main(["build", "--out", str(out)])
-    inside = PermissionError(13, "Permission denied", str(out.resolve() / "Road.fmu"))
-    monkeypatch.setattr(fmu_build, "build_all", raising(inside))
-    assert cli.main(["build", "--out", str(out)]) == 2
-    assert capsys.readouterr().err == \
-        f"cosim: error: cannot write {out}: {out / 'Road.fmu'}: Permission denied\n"
+
+
+@pytest.mark.parametrize("command", ["build", "paper"])
+def test_the_workbench_commands_are_not_the_masters(command, tmp_path):
+    """``cosim`` serves any FMU user: building our FMUs and our report is ``pneusim``'s."""
+    proc = cosim(command, "--out", tmp_path / "x")
+    assert_user_error(proc, f"invalid choice: '{command}'")
+    assert not (tmp_path / "x").exists()
 
 
 def test_output_error_pickles_for_worker_processes():
@@ -269,7 +261,7 @@ def test_output_error_pickles_for_worker_processes():
 
 
 needs_fmus = pytest.mark.skipif(not (ROOT / "build" / "fmus" / "QuarterCar.fmu").exists(),
-                                reason="run `cosim build` first (build/fmus)")
+                                reason="run `pneusim build` first (build/fmus)")
 
 
 @needs_fmus

@@ -216,7 +216,7 @@ def test_example_valid_and_named_per_interfaces(name):
 def test_example_resolves_against_built_fmus(name):
     s = ssp.read(EXAMPLES / f"{name}.ssd")
     if not all(c.path.is_file() for c in s.components.values()):
-        pytest.skip("FMUs not built (run `cosim build`)")
+        pytest.skip("FMUs not built (run `pneusim build`)")
     report = inspect.resolve(s)
     assert report.errors == []
     assert not [w for w in report.warnings if w.startswith("input")]

@@ -1,4 +1,4 @@
-"""``cosim paper``: plan the runs, co-simulate them in parallel, analyse, write the report.
+"""``pneusim paper``: plan the runs, co-simulate them in parallel, analyse, write the report.
 
 Nothing is cached between invocations: the input tables are written afresh into
 ``out_dir/tables`` and every number comes from this invocation's runs.
@@ -36,7 +36,7 @@ def check_inputs():
                 "PneumaticActuator", "Reservoir"):
         if not (FMU_DIR / f"{fmu}.fmu").is_file():
             raise PaperError(f"paper: {FMU_DIR / (fmu + '.fmu')} not found; build the FMUs "
-                             f"first (make fmus, or cosim build --out build/fmus)")
+                             f"first (make fmus, or pneusim build)")
     for path in list(SYSTEMS.values()):
         if not Path(path).is_file():
             raise PaperError(f"paper: system {path} not found")
