@@ -1,4 +1,4 @@
-"""The ``cosim`` command line: run | info | check | export.
+"""The ``cosim`` command line: run | info | check | export | view.
 
 A master any FMU user can run: it knows no unit of this project. Building the project's
 FMUs and its paper report are the workbench's own jobs (``pneusim``, examples/cli.py).
@@ -68,6 +68,10 @@ def _parser() -> argparse.ArgumentParser:
     export = sub.add_parser("export", help="write a system as an .ssp with its FMUs")
     export.add_argument("system")
     export.add_argument("--out", required=True)
+    view = sub.add_parser("view", help="an interactive HTML page of a result (.csv, .parquet, .md)")
+    view.add_argument("result")
+    view.add_argument("--out", help="the page (default: beside the result, .html)")
+    view.add_argument("--open", action="store_true", help="open the page in a browser")
     return p
 
 
@@ -184,4 +188,17 @@ def _export(args) -> int:
     return 0
 
 
-_COMMANDS = {"run": _run, "info": _info, "check": _check, "export": _export}
+def _view(args) -> int:
+    from .view import view
+
+    page = view(args.result, args.out)
+    print(f"written {page}")
+    if args.open:
+        import webbrowser
+
+        webbrowser.open(page.resolve().as_uri())
+    return 0
+
+
+_COMMANDS = {"run": _run, "info": _info, "check": _check, "export": _export,
+             "view": _view}

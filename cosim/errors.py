@@ -58,6 +58,11 @@ class OutputError(CosimError):
         return cls(path, reason)
 
 
+class ResultError(CosimError):
+    """A result file (a run's CSV or sidecar, a study's Parquet table, a report's
+    figure manifest) that is missing or cannot be read as one."""
+
+
 class UsageError(CosimError, TypeError):
     """A Python API call with an argument of the wrong kind (also a TypeError)."""
 
