@@ -8,6 +8,8 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
+from cosim.view.document import write as write_document
+
 from . import freqresp
 from .replay import SYSTEMS, TABLE_FILE, columns_read, table_from_run, table_output, write_table
 from .runner import PaperError, Run, ensure_dir, run_all
@@ -143,5 +145,6 @@ def main(out_dir="out/paper", workers=2):
     print(f"paper: {len(runs)} co-simulations on {min(workers, 2)} worker processes", flush=True)
     results = run_all(runs, workers=workers)
     path = write_report(out, results, MULTISINE, wall=time.perf_counter() - t0, runs=runs)
-    print(f"paper: wrote {path} in {time.perf_counter() - t0:.0f} s", flush=True)
+    page = write_document(path, path.with_suffix(".html"))  # the same report, interactive
+    print(f"paper: wrote {path} and {page.name} in {time.perf_counter() - t0:.0f} s", flush=True)
     return path
