@@ -196,4 +196,8 @@ def render(results):
         parts.append(targets_section(results.get("examples", []), results["tools"]))
     if "profile" in results:
         parts.append(profile_section(results["profile"]))
+    if "view" in results:
+        from .view import section
+
+        parts.append(section(results["view"]))
     return "\n\n".join(parts) + "\n"

@@ -19,7 +19,7 @@ from pathlib import Path
 from benchmarks import measure, report
 from benchmarks.timing import ROOT, python_cmd, run_process
 
-SECTIONS = ("examples", "tools", "monolithic", "scaling", "profile")
+SECTIONS = ("examples", "tools", "monolithic", "scaling", "profile", "view")
 #: seconds each measurement may take (sum ≈ 290 s at most; about 150 s on the reference machine)
 BUDGETS = {"example": 18.0, "tools": 55.0, "monolithic": 20.0, "scaling": 45.0,
            "profile": 30.0}
@@ -82,6 +82,10 @@ def run(out, only=SECTIONS, repeats=3, stop=20.0, scaling_stop=2.0, ns=(1, 4, 16
             res["profile"] = {**prof, "stop": profile_stop}
         except RuntimeError as exc:
             res["profile"] = {"error": str(exc).splitlines()[0]}
+    if "view" in only:  # no FMU: in this process (about 30 s)
+        from benchmarks import view
+
+        res["view"] = view.measure(out)
     res["machine"]["load_end"] = "%.1f %.1f %.1f" % os.getloadavg()
     res["elapsed"] = time.perf_counter() - t0
     (out / "results.json").write_text(json.dumps(res, indent=1))
