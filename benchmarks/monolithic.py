@@ -68,11 +68,8 @@ class QuarterCarPneumatic:
         """Regulator command of eqs (22), (23), (12) inverted, V."""
         pn = self.pn
         p_dot = p_des_rate + self.ctl.C * (p_des - pb)                           # eq (22)
-        V, V_dot = pneumatic.chamber_volume(pn, defl), pn.Ab * defl_rate
-        Tb = pneumatic.chamber_temperature(pn, pb, p_supply)
-        free = pneumatic.pressure_rate(pn, pb, Tb, 0.0, V, V_dot)
-        per_kg = pneumatic.pressure_rate(pn, pb, Tb, 1.0, V, 0.0)
-        AP = pressure_control.required_area(pn, (p_dot - free) / per_kg, pb, p_supply)
+        AP = pressure_control.required_area(pn, p_dot, pb, p_supply,
+                                            pneumatic.chamber_height(pn, defl), defl_rate)
         return pressure_control.regulator_voltage(pn, AP, pb)
 
     def rhs(self, t, x):
@@ -89,11 +86,9 @@ class QuarterCarPneumatic:
         p_des_rate = (p_des - pf) / tau
         defl, defl_rate = zs - zu, vs - vu
         v = self.v_reg(p_des, p_des_rate, pb, defl, defl_rate, p_supply)
-        AP = pneumatic.regulator_area(pn, v, pb)
-        m_dot = pneumatic.chamber_mass_flow(pn, AP, pb, p_supply)
-        Tb = pneumatic.chamber_temperature(pn, pb, p_supply)
-        V = pneumatic.chamber_volume(pn, defl)
-        pb_dot = pneumatic.pressure_rate(pn, pb, Tb, m_dot, V, pn.Ab * defl_rate)
+        pb_dot, m_dot, _ = pneumatic.held_rates(pn, v, p_supply,
+                                                pneumatic.chamber_height(pn, defl),
+                                                defl_rate)(0.0, pb)
         F_act = (pb - pn.p_atm - pn.p_bias) * pn.Ab
         A, B = self.A, self.B
         car = A @ x[:4] + B[:, 0] * F_tyre + B[:, 1] * F_act

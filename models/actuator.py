@@ -3,12 +3,11 @@
 ``Actuator`` holds the chamber pressure of one actuator and advances it over a
 communication step with adaptive Dormand–Prince 5(4) sub-steps, evaluating the one copy
 of the regulator, orifice and chamber model in ``pneumatic`` (eqs 12–19,
-docs/physics.md §4), through its written-out form with the step's inputs held
-(``pneumatic.held_rates``).
+docs/physics.md §4) with the step's inputs held (``pneumatic.held_rates``).
 """
 import math
 
-from .pneumatic import chamber_temperature, chamber_volume, held_rates
+from .pneumatic import chamber_height, held_rates
 
 
 # Dormand–Prince 5(4) tableau (Hairer, Nørsett & Wanner, Solving ODEs I, Table 5.2).
@@ -60,6 +59,8 @@ class Actuator:
     ----------
     p : float
         Chamber pressure, Pa (absolute).
+    T : float
+        Chamber temperature at the end of the last step (eq 17's isentropic law), K.
     m_dot : float
         Mean mass flow drawn from the supply over the last step, kg/s (>= 0).
     m_vented : float
@@ -77,16 +78,9 @@ class Actuator:
         self.atol = atol
         self.rtol = rtol
         self.n_substeps = 0             # sub-steps taken in the last step, for diagnosis
-        self._p_supply = None           # supply pressure of the last step, Pa
+        self.T = params.T0              # chamber temperature at the end of the last step, K
         self._h_sub = None              # proposed next sub-step, s
         self._height_end = None         # h0 + defl extrapolated to the end of the last step
-
-    @property
-    def T(self):
-        """Chamber temperature, K (isentropic from the last supply pressure; T0 before)."""
-        if self._p_supply is None:
-            return self.params.T0
-        return chamber_temperature(self.params, self.p, self._p_supply)
 
     @property
     def F_act(self):
@@ -117,15 +111,13 @@ class Actuator:
             raise ValueError(f"PneumaticActuator: step h must be > 0 s, got {h!r}")
         if not p_supply > 0.0:
             raise ValueError(f"PneumaticActuator: p_supply must be > 0 Pa, got {p_supply!r}")
-        chamber_volume(self.params, defl)
-        height = self.params.h0 + defl
+        height = chamber_height(self.params, defl)
         if self._height_end is not None and height != self._height_end:
             # the deflection did not follow the last step's linear extrapolation: apply
             # the difference as the isentropic compression it is (p V^γ and mass kept)
             self.p *= (self._height_end / height) ** self.params.gamma
         self._height_end = height + defl_rate * h
-        self._p_supply = float(p_supply)
-        f = held_rates(self.params, float(v_reg), self._p_supply, height, float(defl_rate))
+        f = held_rates(self.params, float(v_reg), float(p_supply), height, float(defl_rate))
         s, pb, m_in, m_out, n = 0.0, self.p, 0.0, 0.0, 0
         hs = h if self._h_sub is None else min(self._h_sub, h)
         k1 = f(0.0, pb)
@@ -146,7 +138,7 @@ class Actuator:
             else:
                 hs = hh * fac
         self._h_sub = hs
-        self.p, self.n_substeps = pb, n
+        self.p, self.T, self.n_substeps = pb, k1[2], n
         self.m_dot, self.m_vented = m_in / h, m_out / h
 
 

@@ -4,9 +4,17 @@ The electro-pneumatic regulator (EPR) opens an area ``AP`` (eq 12); air flows th
 isentropically (eqs 13–16, with the choked branch the paper leaves out, docs/physics.md §4)
 from the supply into the chamber (``AP > 0``) or from the chamber to atmosphere
 (``AP < 0``); the chamber pressure follows eq (18) with the paper's isentropic
-temperature. The functions here are the one copy of that model: the actuator
-(``actuator.Actuator``) integrates them and the pressure control law (eq 23) inverts them.
+temperature.
+
+This module is the one copy of that model. :func:`chamber_law` writes eqs (13)–(19) out
+once, as one function of the chamber state and the opening, with what the parameters
+fix computed when it is made: the actuator (``actuator.Actuator``) integrates it with
+the regulator's eq (12) around it (:func:`held_rates`), and the pressure control law
+(``pressure_control``, eq 23) inverts the very same function. The readable
+composition of the paper's equations, one function per equation, is the tests'
+reference (``tests/pneumatic_reference.py``), checked against this one bit for bit.
 """
+import dataclasses
 import math
 from dataclasses import dataclass
 from functools import cached_property
@@ -77,96 +85,22 @@ class PneumaticParams:
         return (2.0 / (g + 1.0)) ** (g / (g - 1.0))
 
     @cached_property
-    def _held_constants(self):
-        # what held_rates needs, computed as the functions below compute it (once: the
-        # parameters are frozen)
-        g = self.gamma
-        return (g, self.R, self.T0, self.Cd, self.p_atm, self.Ab, self.k_reg, self.v_max,
-                self.kpa_per_volt, (g - 1.0) / g, self.r_crit, self._choked_factor,
-                2.0 * g / (g - 1.0), 2.0 / g, (g + 1.0) / g, math.sqrt(self.R * self.T0))
-
-    @cached_property
     def _choked_factor(self):
         # sqrt(γ) (2/(γ+1))^((γ+1)/(2(γ−1))): the choked flux without Pu/sqrt(R Tu)
         g = self.gamma
         return math.sqrt(g) * (2.0 / (g + 1.0)) ** ((g + 1.0) / (2.0 * (g - 1.0)))
 
+    @cached_property
+    def _chamber_law(self):
+        return _make_chamber_law(self)
 
-def regulator_area(p, v_reg, pb):
-    """Regulator opening, eq (12), clamped to ``|AP| <= k``.
-
-    ``AP = k (Pset + Patm − Pb) / (Pset + Patm)`` with ``Pset = 90 kPa/V · Vreg``
-    (gauge). The command is clamped to 0…v_max first; the area is clamped to ±k because
-    at low Vreg the formula gives exhaust openings many times k (docs/physics.md §4).
-
-    Parameters
-    ----------
-    p : PneumaticParams
-    v_reg : float
-        Regulator command, V.
-    pb : float
-        Chamber pressure, Pa (absolute).
-
-    Returns
-    -------
-    float
-        Signed opening, m²: > 0 feeds the chamber from the supply, < 0 vents it.
-    """
-    v = min(max(v_reg, 0.0), p.v_max)
-    p_set = p.kpa_per_volt * v + p.p_atm
-    area = p.k_reg * (p_set - pb) / p_set
-    return min(max(area, -p.k_reg), p.k_reg)
+    def __getstate__(self):
+        # the fields only: the cached law is a closure (not picklable), made again
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
 
 
-def orifice_mass_flow(p, A, pu, Tu, pd):
-    """Isentropic mass flow through an orifice, eq (16) and its choked branch, kg/s.
-
-    With ``r = pd/pu`` and ``rc = (2/(γ+1))^(γ/(γ−1))``:
-    unchoked (r > rc) ``ṁ = Cd A pu sqrt(2γ/((γ−1) R Tu)) sqrt(r^(2/γ) − r^((γ+1)/γ))``
-    (eq 16); choked (r <= rc) ``ṁ = Cd A pu sqrt(γ/(R Tu)) (2/(γ+1))^((γ+1)/(2(γ−1)))``.
-    The two agree at rc. No flow when ``pd >= pu``: the caller picks the direction.
-
-    Parameters
-    ----------
-    p : PneumaticParams
-    A : float
-        Opening, m² (>= 0).
-    pu, Tu : float
-        Upstream pressure (Pa, absolute) and temperature (K).
-    pd : float
-        Downstream pressure, Pa (absolute).
-
-    Returns
-    -------
-    float
-        Mass flow from upstream to downstream, kg/s (>= 0).
-    """
-    if pd >= pu or A <= 0.0:
-        return 0.0
-    r = pd / pu
-    scale = p.Cd * A * pu / math.sqrt(p.R * Tu)
-    if r <= p.r_crit:
-        return scale * p._choked_factor
-    g = p.gamma
-    return scale * math.sqrt(2.0 * g / (g - 1.0) * (r ** (2.0 / g) - r ** ((g + 1.0) / g)))
-
-
-def chamber_temperature(p, pb, p0):
-    """Chamber air temperature, the paper's isentropic law behind eq (18), K.
-
-    ``Tb = T0 (pb/p0)^((γ−1)/γ)``, with ``p0`` the live supply pressure.
-
-    Parameters
-    ----------
-    p : PneumaticParams
-    pb, p0 : float
-        Chamber and supply pressure, Pa (absolute, > 0).
-    """
-    return p.T0 * (pb / p0) ** ((p.gamma - 1.0) / p.gamma)
-
-
-def chamber_volume(p, defl):
-    """Chamber volume ``Vb = Ab (h0 + zs − zu)``, eq (19) with a nominal height, m³.
+def chamber_height(p, defl):
+    """Chamber height ``h0 + zs − zu``: eq (19)'s ``Vb = Ab (h0 + defl)`` over ``Ab``, m.
 
     Raises ``ChamberVolumeError`` (a ``ValueError``) when ``defl <= −h0``: a chamber with
     no volume is outside the model, and a floor would hide that the air spring bottomed.
@@ -181,100 +115,56 @@ def chamber_volume(p, defl):
     if not height > 0.0:
         raise ChamberVolumeError(
             f"PneumaticActuator: chamber volume not positive: defl = {defl:.6g} m <= -h0 = {-p.h0:.6g} m")
-    return p.Ab * height
+    return height
 
 
-def pressure_rate(p, pb, Tb, m_dot, V, V_dot):
-    """Chamber pressure rate, eq (18) solved for Ṗb, Pa/s.
+def chamber_law(p):
+    """Eqs (13)–(19) at a given opening: ``rates(pb, AP, p_supply, height, height_rate)``.
 
-    ``Ṗb = (γ R Tb ṁ − γ Pb V̇b) / Vb``.
+    The one implementation of the chamber and its orifice, for the parameters ``p``
+    (made once and cached on them). With ``r`` the downstream over the upstream pressure
+    and ``rc = (2/(γ+1))^(γ/(γ−1))``:
 
-    Parameters
-    ----------
-    p : PneumaticParams
-    pb, Tb : float
-        Chamber pressure (Pa) and temperature (K).
-    m_dot : float
-        Mass flow into the chamber, kg/s (signed).
-    V, V_dot : float
-        Chamber volume (m³) and its rate (m³/s).
-    """
-    g = p.gamma
-    return (g * p.R * Tb * m_dot - g * pb * V_dot) / V
+    - temperature, the paper's isentropic law: ``Tb = T0 (pb/p_supply)^((γ−1)/γ)``;
+    - orifice, eq (16) and its choked branch (upstream ``Pu, Tu``):
+      unchoked (r > rc) ``ṁ = Cd A Pu sqrt(2γ/((γ−1) R Tu)) sqrt(r^(2/γ) − r^((γ+1)/γ))``,
+      choked (r <= rc) ``ṁ = Cd A Pu sqrt(γ/(R Tu)) (2/(γ+1))^((γ+1)/(2(γ−1)))``;
+      filling (``AP > 0``) from the supply at ``(p_supply, T0)``, venting (``AP < 0``)
+      from the chamber at ``(pb, Tb)`` to ``p_atm``; no flow up a pressure difference;
+    - chamber, eq (18) solved for Ṗb: ``Ṗb = (γ R Tb ṁ − γ Pb V̇b) / Vb`` with
+      ``Vb = Ab height`` (eq 19 with the nominal height, docs/physics.md §4).
 
-
-def chamber_mass_flow(p, AP, pb, p_supply, Tb=None):
-    """Signed mass flow into the chamber through the regulator opening, kg/s.
-
-    Filling (``AP > 0``): upstream the supply at ``(p_supply, T0)``, downstream the
-    chamber. Venting (``AP < 0``): upstream the chamber at ``(pb, Tb)`` with Tb from
-    ``chamber_temperature``, downstream atmosphere. No reverse flow through either port.
+    ``AP`` is taken as given (the clamp to ±k is the regulator's, :func:`held_rates`),
+    so the control law may ask what a unit opening would do (``pressure_control``).
 
     Parameters
     ----------
     p : PneumaticParams
-    AP : float
-        Signed opening, m² (eq 12).
-    pb, p_supply : float
-        Chamber and supply pressure, Pa (absolute).
-    Tb : float, optional
-        ``chamber_temperature(p, pb, p_supply)`` if the caller has it already, K.
-    """
-    if AP > 0.0:
-        return orifice_mass_flow(p, AP, p_supply, p.T0, pb)
-    if AP < 0.0:
-        if Tb is None:
-            Tb = chamber_temperature(p, pb, p_supply)
-        return -orifice_mass_flow(p, -AP, pb, Tb, p.p_atm)
-    return 0.0
-
-
-def held_rates(p, v_reg, p_supply, height, height_rate):
-    """Eq (18) with the inputs of one communication step held: ``f(s, pb) -> (Ṗb, ṁ)``.
-
-    The actuator integrates this many times per step (``actuator.Actuator``), so the
-    composition ``pressure_rate(chamber_mass_flow(regulator_area(...)), ...)`` of the
-    functions above is written out here once, with what does not change over the step
-    (the clamped command and set point, the exponents, the fill branch's
-    ``sqrt(R T0)``) computed when the function is made. Every expression keeps the
-    order of operations of those functions, so the results are equal to theirs bit for
-    bit (``tests/test_pneumatic.py``); they remain the reference.
-
-    Parameters
-    ----------
-    p : PneumaticParams
-    v_reg : float
-        Regulator command, V (clamped to 0…v_max as in :func:`regulator_area`).
-    p_supply : float
-        Supply pressure, Pa (absolute, > 0).
-    height, height_rate : float
-        Chamber height ``h0 + defl`` at the start of the step (m) and its rate (m/s):
-        at ``s`` s into the step the volume is ``Ab (height + height_rate·s)``.
 
     Returns
     -------
     callable
-        ``f(s, pb)``: ``(Ṗb, ṁ)`` (Pa/s, kg/s into the chamber) at chamber pressure
-        ``pb`` (Pa); None if ``pb <= 0``. Raises ``ChamberVolumeError`` where the
+        ``rates(pb, AP, p_supply, height, height_rate) -> (Ṗb, ṁ, Tb)``: chamber
+        pressure ``pb`` (Pa, absolute, > 0), signed opening ``AP`` (m²), supply
+        pressure (Pa, absolute, > 0), chamber height ``h0 + defl`` (m) and its rate
+        (m/s); Pa/s, kg/s into the chamber, K. Raises ``ChamberVolumeError`` where the
         height is not positive.
     """
-    (g, R, T0, Cd, p_atm, Ab, k, v_max, kpv, t_exp, r_crit, choked, unchoked, e1, e2,
-     sqrt_fill) = p._held_constants
-    v = min(max(v_reg, 0.0), v_max)
-    p_set = kpv * v + p_atm
-    sqrt = math.sqrt
-    V_dot = Ab * height_rate
+    return p._chamber_law
 
-    def f(s, pb):
-        if not pb > 0.0:
-            return None
-        h_now = height + height_rate * s
-        if not h_now > 0.0:
-            chamber_volume(p, h_now - p.h0)  # raises the one-line error
+
+def _make_chamber_law(p):
+    g, R, T0, Cd, p_atm, Ab = p.gamma, p.R, p.T0, p.Cd, p.p_atm, p.Ab
+    t_exp, r_crit, choked = (g - 1.0) / g, p.r_crit, p._choked_factor
+    unchoked, e1, e2 = 2.0 * g / (g - 1.0), 2.0 / g, (g + 1.0) / g
+    sqrt = math.sqrt
+    sqrt_fill = sqrt(R * T0)
+
+    def rates(pb, AP, p_supply, height, height_rate):
+        if not height > 0.0:
+            chamber_height(p, height - p.h0)  # raises the one-line error
         Tb = T0 * (pb / p_supply) ** t_exp
-        area = k * (p_set - pb) / p_set
-        AP = min(max(area, -k), k)
-        if AP > 0.0:        # fill from the supply at T0 (orifice_mass_flow)
+        if AP > 0.0:        # fill from the supply at T0
             if pb >= p_supply:
                 m = 0.0
             else:
@@ -284,7 +174,7 @@ def held_rates(p, v_reg, p_supply, height, height_rate):
                      else scale * sqrt(unchoked * (r ** e1 - r ** e2)))
         elif AP < 0.0:      # vent the chamber at Tb to atmosphere
             if p_atm >= pb:
-                m = -0.0    # -orifice_mass_flow(...) of no flow
+                m = -0.0
             else:
                 r = p_atm / pb
                 scale = Cd * -AP * pb / sqrt(R * Tb)
@@ -292,5 +182,44 @@ def held_rates(p, v_reg, p_supply, height, height_rate):
                       else scale * sqrt(unchoked * (r ** e1 - r ** e2)))
         else:
             m = 0.0
-        return (g * R * Tb * m - g * pb * V_dot) / (Ab * h_now), m
+        return (g * R * Tb * m - g * pb * (Ab * height_rate)) / (Ab * height), m, Tb
+    return rates
+
+
+def held_rates(p, v_reg, p_supply, height, height_rate):
+    """Eqs (12)–(19) with the inputs of one communication step held: ``f(s, pb)``.
+
+    The regulator's eq (12), ``AP = k (Pset + Patm − Pb)/(Pset + Patm)`` with
+    ``Pset = 90 kPa/V · Vreg`` (gauge), the command clamped to 0…v_max and the opening
+    to ``|AP| <= k`` (at low Vreg the formula gives exhaust openings many times k,
+    docs/physics.md §4), around :func:`chamber_law`. The actuator integrates this many
+    times per step (``actuator.Actuator``).
+
+    Parameters
+    ----------
+    p : PneumaticParams
+    v_reg : float
+        Regulator command, V.
+    p_supply : float
+        Supply pressure, Pa (absolute, > 0).
+    height, height_rate : float
+        Chamber height ``h0 + defl`` at the start of the step (m) and its rate (m/s):
+        at ``s`` s into the step the volume is ``Ab (height + height_rate·s)``.
+
+    Returns
+    -------
+    callable
+        ``f(s, pb)``: ``(Ṗb, ṁ, Tb)`` (Pa/s, kg/s into the chamber, K) at chamber
+        pressure ``pb`` (Pa); None if ``pb <= 0``. Raises ``ChamberVolumeError`` where
+        the height is not positive.
+    """
+    rates, k = p._chamber_law, p.k_reg
+    p_set = p.kpa_per_volt * min(max(v_reg, 0.0), p.v_max) + p.p_atm
+
+    def f(s, pb):
+        if not pb > 0.0:
+            return None
+        area = k * (p_set - pb) / p_set
+        return rates(pb, min(max(area, -k), k), p_supply, height + height_rate * s,
+                     height_rate)
     return f

@@ -4,12 +4,13 @@ The error ``e = Pbdes − Pb`` is made to decay as ``ė = −C e`` (eq 21), so t
 must see ``Ṗb = Ṗbdes + C (Pbdes − Pb)`` (eq 22). The law solves the actuator's own
 chamber equation (18) for the mass flow, the orifice law for the opening that passes it
 (eq 23, generalised to filling or venting, choked or not) and eq (12) for the voltage
-(docs/physics.md §5). Every model function comes from ``pneumatic``: one copy of the physics.
+(docs/physics.md §5). The law inverts the very function the actuator integrates
+(``pneumatic.chamber_law``): one copy of the physics, so plant and controller cannot
+drift apart.
 """
 from dataclasses import dataclass
 
-from .pneumatic import (chamber_temperature, chamber_volume, orifice_mass_flow,
-                        pressure_rate)
+from .pneumatic import chamber_height, chamber_law
 from .units import require_finite
 
 
@@ -36,30 +37,35 @@ class PressureControlParams:
             raise ValueError(f"PressureControlParams.tau_d must be >= 0, got {self.tau_d!r}")
 
 
-def required_area(p, m_dot, pb, p_supply):
-    """Signed regulator opening that passes ``m_dot`` into the chamber, eq (23), m².
+def required_area(p, p_dot, pb, p_supply, height, height_rate):
+    """Signed regulator opening that gives the chamber the pressure rate ``p_dot``, m².
 
-    The orifice flow is proportional to the area, so the area is ``m_dot`` over the flow
-    of a unit opening in the direction asked for: from the supply when filling, to
-    atmosphere when venting. Clamped to ±k; a flow that no opening can give (supply not
-    above the chamber, or chamber not above atmosphere) asks for the full opening.
+    Eq (23), generalised to filling or venting, choked or not: eq (18) is affine in the
+    mass flow and the orifice flow is proportional to the opening, so in either
+    direction ``Ṗb(AP) = Ṗb(0) + |AP| (Ṗb(±1 m²) − Ṗb(0))``, all three from
+    ``pneumatic.chamber_law``, the function the actuator integrates. Clamped to ±k; a
+    rate that no opening can give (supply not above the chamber, or chamber not above
+    atmosphere) asks for the full opening.
 
     Parameters
     ----------
     p : PneumaticParams
-    m_dot : float
-        Mass flow wanted into the chamber, kg/s (signed).
+    p_dot : float
+        Chamber pressure rate wanted, Pa/s.
     pb, p_supply : float
         Chamber and supply pressure, Pa (absolute).
+    height, height_rate : float
+        Chamber height ``h0 + defl`` (m) and its rate (m/s).
     """
-    k = p.k_reg
-    if m_dot > 0.0:
-        unit = orifice_mass_flow(p, 1.0, p_supply, p.T0, pb)
-        return k if unit <= 0.0 else min(m_dot / unit, k)
-    if m_dot < 0.0:
-        Tb = chamber_temperature(p, pb, p_supply)
-        unit = orifice_mass_flow(p, 1.0, pb, Tb, p.p_atm)
-        return -k if unit <= 0.0 else max(m_dot / unit, -k)
+    rates, k = chamber_law(p), p.k_reg
+    free = rates(pb, 0.0, p_supply, height, height_rate)[0]
+    want = p_dot - free
+    if want > 0.0:
+        full, m, _ = rates(pb, 1.0, p_supply, height, height_rate)
+        return k if m <= 0.0 else min(want / (full - free), k)
+    if want < 0.0:
+        full, m, _ = rates(pb, -1.0, p_supply, height, height_rate)
+        return -k if m >= 0.0 else max(-want / (full - free), -k)
     return 0.0
 
 
@@ -141,13 +147,8 @@ class PressureController:
         p_des = self.desired_pressure(F_des, p_supply)
         self.p_des, self.p_des_rate = p_des, self._rate(p_des)
         p_dot = self.p_des_rate + C * (p_des - p)                              # eq (22)
-        V, V_dot = chamber_volume(par, defl), par.Ab * defl_rate
-        Tb = chamber_temperature(par, p, p_supply)
-        # eq (18) is affine in ṁ: solve it with the actuator's own pressure_rate
-        free = pressure_rate(par, p, Tb, 0.0, V, V_dot)
-        per_kg = pressure_rate(par, p, Tb, 1.0, V, 0.0)
-        m_dot = (p_dot - free) / per_kg
-        AP = required_area(par, m_dot, p, p_supply)                            # eq (23)
+        AP = required_area(par, p_dot, p, p_supply, chamber_height(par, defl),
+                           defl_rate)                                          # eq (23)
         return regulator_voltage(par, AP, p), p_des
 
     def _rate(self, p_des):

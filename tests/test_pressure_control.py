@@ -8,10 +8,11 @@ from scipy.integrate import solve_ivp
 from scipy.signal import lfilter
 
 from models.actuator import Actuator
-from models.pneumatic import (PneumaticParams, chamber_mass_flow, chamber_temperature,
-                              pressure_rate, regulator_area)
+from models.pneumatic import PneumaticParams
 from models.pressure_control import (PressureControlParams, PressureController,
                                      regulator_voltage, required_area)
+from tests.pneumatic_reference import (chamber_mass_flow, chamber_temperature,
+                                       pressure_rate, regulator_area)
 
 PAR, CTL = PneumaticParams(), PressureControlParams()
 PATM, K, AB, C = PAR.p_atm, PAR.k_reg, PAR.Ab, CTL.C
@@ -47,17 +48,28 @@ def test_voltage_formula_substituted_back_into_eq12(pb):
     assert regulator_voltage(PAR, K, pb) == PAR.v_max
 
 
+def rate_of_flow(m_dot, pb, height, rate):
+    """Eq (18) of the reference: the pressure rate a mass flow m_dot gives, Pa/s."""
+    Tb = chamber_temperature(PAR, pb, PS)
+    return pressure_rate(PAR, pb, Tb, m_dot, AB * height, AB * rate)
+
+
 @pytest.mark.parametrize("m_dot, pb", [(0.05, 3e5), (0.05, 9e5), (-0.05, 5e5), (-0.01, 1.4e5)])
-def test_required_area_passes_the_flow(m_dot, pb):
-    AP = required_area(PAR, m_dot, pb, PS)
+@pytest.mark.parametrize("height, rate", [(0.1, 0.0), (0.08, 0.3), (0.13, -0.5)])
+def test_required_area_passes_the_flow(m_dot, pb, height, rate):
+    """The opening asked for a pressure rate passes the flow that gives that rate: eq (18)
+    solved for ṁ and the orifice law for AP, by the reference's equations."""
+    AP = required_area(PAR, rate_of_flow(m_dot, pb, height, rate), pb, PS, height, rate)
     assert abs(AP) < K
     assert chamber_mass_flow(PAR, AP, pb, PS) == pytest.approx(m_dot, rel=1e-12)
 
 
 def test_required_area_saturates():
-    assert required_area(PAR, 10.0, 5e5, PS) == K          # more than any opening passes
-    assert required_area(PAR, 0.01, 1.1e6, PS) == K        # supply below chamber
-    assert required_area(PAR, -0.01, 0.9 * PATM, PS) == -K  # chamber below atmosphere
+    def area(m_dot, pb):
+        return required_area(PAR, rate_of_flow(m_dot, pb, 0.1, 0.0), pb, PS, 0.1, 0.0)
+    assert area(10.0, 5e5) == K          # more than any opening passes
+    assert area(0.01, 1.1e6) == K        # supply below chamber
+    assert area(-0.01, 0.9 * PATM) == -K  # chamber below atmosphere
 
 
 def closed_loop(F_des, defl_fn, t_end):

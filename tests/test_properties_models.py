@@ -8,10 +8,12 @@ change what these tests draw.
 
 - ZOH (models/linear.py): ``zoh`` equals scipy's ``cont2discrete(method='zoh')`` and
   satisfies ``A Bd = (Ad − I) B``; ``LinearUnit.step`` has the semigroup property.
-- Orifice (models/pneumatic.py): the flow law equals the textbook energy-equation and
-  sonic-throat forms for any γ, is continuous at the critical ratio, monotone in the
-  pressures, independent of the downstream pressure when choked, and
-  ``chamber_mass_flow`` flows only down the pressure difference.
+- Orifice and chamber (models/pneumatic.py): the one implementation equals the readable
+  composition of eqs (12)-(19) (tests/pneumatic_reference.py) bit for bit on every
+  branch; that flow law equals the textbook energy-equation and sonic-throat forms for
+  any γ, is continuous at the critical ratio, monotone in the pressures, independent of
+  the downstream pressure when choked, and ``chamber_mass_flow`` flows only down the
+  pressure difference.
 - Chamber (models/actuator.py): with no flow ``p V^γ`` is invariant over any volume
   history; a held step is within the docstring's bound of solve_ivp and of two half
   steps; the chamber's mass changes by exactly what the attributes say was drawn/vented.
@@ -35,9 +37,11 @@ from models import metrics
 from models.actuator import Actuator
 from models.linear import LinearUnit, affine_function, zoh
 from models.lqr import LqrError, lqr
-from models.pneumatic import (PneumaticParams, chamber_mass_flow, chamber_temperature,
-                              held_rates, orifice_mass_flow, pressure_rate, regulator_area)
+from models.pneumatic import PneumaticParams, chamber_law, held_rates
 from models.reservoir import Reservoir, ReservoirParams
+from tests import pneumatic_reference as ref
+from tests.pneumatic_reference import (chamber_mass_flow, chamber_temperature,
+                                       orifice_mass_flow, pressure_rate, regulator_area)
 
 
 def fixed(n):
@@ -581,14 +585,27 @@ def test_lag_of_a_shifted_record_rounds_to_the_shift(seed, n, k, dt):
        at=st.sampled_from(["any", "atmosphere", "supply", "set point"]))
 def test_held_rates_are_the_composition_of_eqs_12_to_19_bit_for_bit(par, v_reg, p_supply, pb,
                                                                      height, rate, s, at):
-    """The written-out right-hand side the actuator integrates against the functions it
-    replaces in the hot loop, on every branch: fill/vent, choked/unchoked, no flow at
-    atmosphere, supply or the regulator's set point, moving chamber."""
+    """The one implementation the actuator integrates (models.pneumatic.held_rates)
+    against the readable composition of eqs (12)-(19) in tests/pneumatic_reference.py,
+    on every branch: fill/vent, choked/unchoked, no flow at atmosphere, supply or the
+    regulator's set point, moving chamber."""
     pb = {"any": pb, "atmosphere": par.p_atm, "supply": p_supply,
           "set point": par.kpa_per_volt * min(max(v_reg, 0.0), par.v_max) + par.p_atm}[at]
     assume(height + rate * s > 0.0)
-    Tb = chamber_temperature(par, pb, p_supply)
-    m = chamber_mass_flow(par, regulator_area(par, v_reg, pb), pb, p_supply, Tb)
-    h_now = height + rate * s
-    want = (pressure_rate(par, pb, Tb, m, par.Ab * h_now, par.Ab * rate), m)
+    want = ref.held_rates(par, v_reg, p_supply, height, rate)(s, pb)
     assert held_rates(par, v_reg, p_supply, height, rate)(s, pb) == want
+
+
+@fixed(300)
+@given(par=PARAMS, AP=st.one_of(st.floats(-3e-4, 3e-4), st.sampled_from([-1.0, 0.0, 1.0])),
+       p_supply=PRESSURES, pb=PRESSURES, height=st.floats(0.01, 0.3),
+       rate=st.floats(-2.0, 2.0), at=st.sampled_from(["any", "atmosphere", "supply"]))
+def test_chamber_law_at_any_opening_is_eqs_13_to_19_bit_for_bit(par, AP, p_supply, pb, height,
+                                                                rate, at):
+    """The function the pressure controller inverts, at any opening (the unit openings
+    ±1 m² it asks about included), against the reference's eqs (13)-(19)."""
+    pb = {"any": pb, "atmosphere": par.p_atm, "supply": p_supply}[at]
+    Tb = chamber_temperature(par, pb, p_supply)
+    m = chamber_mass_flow(par, AP, pb, p_supply, Tb)
+    want = (pressure_rate(par, pb, Tb, m, par.Ab * height, par.Ab * rate), m, Tb)
+    assert chamber_law(par)(pb, AP, p_supply, height, rate) == want
