@@ -121,6 +121,7 @@ class Actuator:
         s, pb, m_in, m_out, n = 0.0, self.p, 0.0, 0.0, 0
         hs = h if self._h_sub is None else min(self._h_sub, h)
         k1 = f(0.0, pb)
+        T_start = k1[2]
         while s < h:
             hh = h - s if s + hs >= h * (1.0 - 1e-12) else hs
             res = _dp54(f, s, pb, k1, hh)
@@ -130,7 +131,11 @@ class Actuator:
             p_new, k7, err, dm_in, dm_out = res
             tol = self.atol + self.rtol * max(abs(pb), abs(p_new))
             fac = 5.0 if err == 0.0 else min(5.0, max(0.2, 0.9 * (tol / err) ** 0.2))
-            if err <= tol or hh < 1e-12:
+            if dm_in != 0.0 and dm_out != 0.0 and hh > _H_SPLIT:
+                # the flow changes sign inside: the quadrature of its two parts has a
+                # kink there, so such sub-steps are kept short (rare: at a set point)
+                hs = max(hh * 0.25, _H_SPLIT)
+            elif err <= tol or hh < 1e-12:
                 s, pb, k1, n = (h if hh == h - s else s + hh), p_new, k7, n + 1
                 m_in, m_out = m_in + dm_in, m_out + dm_out
                 # a final sub-step cut short to land on t + h says little about hs
@@ -138,10 +143,37 @@ class Actuator:
             else:
                 hs = hh * fac
         self._h_sub = hs
+        m_in, m_out = self._reconcile(m_in, m_out, self.p * height / T_start,
+                                      pb * self._height_end / k1[2])
         self.p, self.T, self.n_substeps = pb, k1[2], n
         self.m_dot, self.m_vented = m_in / h, m_out / h
 
+    def _reconcile(self, m_in, m_out, q_start, q_end):
+        """Mass filled and vented over a step (kg, both >= 0) from the chamber's own mass.
 
+        Eq (18) with the isentropic temperature conserves the chamber's mass
+        ``Ab p h / (R Tb)`` exactly (its rate is ṁ), so the net flow of a step is that
+        mass's change, ``q`` being ``p h / Tb`` at its start and end. The sub-steps'
+        quadrature of ṁ has a negative weight (Dormand–Prince's b5) and can come out
+        slightly negative where the flow starts or stops; it is used only to split a
+        step that both filled and vented.
+        """
+        if m_in == 0.0 and m_out == 0.0:
+            return 0.0, 0.0                 # every stage had no flow
+        par = self.params
+        net = par.Ab / par.R * (q_end - q_start)
+        if m_out == 0.0:
+            return max(net, 0.0), 0.0       # filled only; below 0 by rounding: nothing
+        if m_in == 0.0:
+            return 0.0, max(-net, 0.0)      # vented only
+        m_out = max(m_out, 0.0)
+        m_in = m_out + net
+        return (m_in, m_out) if m_in >= 0.0 else (0.0, -net)
+
+
+#: Longest sub-step over which the flow may change sign (fill to vent or back), s: its
+#: quadrature's split into the two parts errs by about ṁ' h², ~1e-11 kg at 1 µs.
+_H_SPLIT = 1e-6
 
 # the tableau as plain floats for _dp54 (a Python local is the fastest name)
 (_A21,), (_A31, _A32), (_A41, _A42, _A43), (_A51, _A52, _A53, _A54), \

@@ -159,6 +159,41 @@ def test_mass_balance_with_flow():
     assert abs(drawn) > 1e-4      # the test moved real air
 
 
+def test_draw_is_never_negative_where_the_fill_stops():
+    """Issue 14: on an ISO 8608 class C road the reservoir got m_dot = -2.8e-8 kg/s at
+    t = 20.976 s and the run died. The state of the actuator three steps before and
+    its inputs of those steps, from that run: the fill stops at the supply pressure
+    (400.5 kPa) inside the last step, where the quadrature of ṁ (Dormand-Prince's b5
+    is negative) came out below zero. The draw is the chamber's own mass change."""
+    act = Actuator(PAR)
+    act.p, act._h_sub, act._height_end = (400481.7986448755, 0.0003628946810353418,
+                                          0.10235512220455276)
+    for v, defl, rate, ps in ((5.962046754164955, 0.0023512029832414385,
+                               0.018790809171909867, 400509.4108485997),
+                              (4.7922252052121905, 0.002365852829396174,
+                               0.010608609442415068, 400508.03751725657),
+                              (3.6491636073118037, 0.0023720763587700153,
+                               0.001946265485479881, 400507.1249462423)):
+        act.step(v, defl, rate, ps, 1e-3)
+        assert act.m_dot >= 0.0 and act.m_vented == 0.0
+
+
+def test_fill_and_vent_in_one_step_are_split_and_balance_exactly():
+    """Across the regulator's set point (fill, then vent as the chamber is compressed)
+    both parts are >= 0 and drawn − vented is the chamber's mass change to rounding."""
+    ps, h, n = 1.4e6, 1e-3, 300
+    act = Actuator(PAR)
+    mass = lambda p, height: p * PAR.Ab * height / (R * chamber_temperature(PAR, p, ps))  # noqa
+    m0, net, both = mass(act.p, PAR.h0), 0.0, 0
+    for k in range(n):
+        act.step(10.0, -0.04 * k * h, -0.04, ps, h)
+        assert act.m_dot >= 0.0 and act.m_vented >= 0.0
+        net += (act.m_dot - act.m_vented) * h
+        both += act.m_dot > 0.0 and act.m_vented > 0.0
+    assert both >= 1                                   # a step did both
+    assert mass(act.p, PAR.h0 - 0.04 * n * h) - m0 == pytest.approx(net, rel=1e-12)
+
+
 def reference(p0, schedule, h, ps):
     """solve_ivp (DOP853, rtol 1e-10) over each step with the same held inputs."""
     out, p = [], p0
