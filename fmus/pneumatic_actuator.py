@@ -39,7 +39,8 @@ class PneumaticActuator(UnitSlave):
         input_("p_supply", "Pa", "Supply pressure, absolute", start=P_SUPPLY_START,
                min=0.0),
         output("p", "Pa", "Chamber pressure, absolute", min=0.0),
-        output("T", "K", "Chamber temperature (isentropic from the supply)", min=0.0),
+        output("T", "K", "Chamber temperature, isentropic through the rest state (p_atm + p_bias, T0)",
+               min=0.0),
         output("F_act", "N", "Force about the preload (p - p_atm - p_bias) Ab, pushing "
                "the masses apart"),
         output("F_total", "N", "Total chamber force (p - p_atm) Ab"),

@@ -51,7 +51,7 @@ class Actuator:
     ----------
     params : PneumaticParams
     p0 : float, optional
-        Initial chamber pressure, Pa (absolute); default ``p_atm + p_bias``.
+        Initial chamber pressure, Pa (absolute); default ``p_init = p_atm + p_bias``.
     atol, rtol : float
         Local error tolerance of a sub-step: Pa, and relative.
 
@@ -69,7 +69,7 @@ class Actuator:
 
     def __init__(self, params, p0=None, *, atol=1e-3, rtol=1e-9):
         self.params = params
-        self.p = params.p_atm + params.p_bias if p0 is None else float(p0)
+        self.p = params.p_init if p0 is None else float(p0)
         if not 0.0 < self.p < math.inf:
             raise ValueError("PneumaticActuator: initial pressure p0 must be finite and > 0 Pa, "
                              f"got {p0!r}")
@@ -78,7 +78,8 @@ class Actuator:
         self.atol = atol
         self.rtol = rtol
         self.n_substeps = 0             # sub-steps taken in the last step, for diagnosis
-        self.T = params.T0              # chamber temperature at the end of the last step, K
+        # chamber temperature at the end of the last step, K (T0 at p_init)
+        self.T = held_rates(params, 0.0, self.p, params.h0, 0.0)(0.0, self.p)[2]
         self._h_sub = None              # proposed next sub-step, s
         self._height_end = None         # h0 + defl extrapolated to the end of the last step
 

@@ -78,6 +78,12 @@ class PneumaticParams:
         if not self.p_bias >= 0.0:
             raise ValueError(f"PneumaticParams.p_bias must be >= 0, got {self.p_bias!r}")
 
+    @property
+    def p_init(self):
+        """Chamber pressure at rest, ``p_atm + p_bias``: the initial state, and the
+        reference of the isentropic temperature (T = T0 there), Pa (absolute)."""
+        return self.p_atm + self.p_bias
+
     @cached_property
     def r_crit(self):
         """Critical pressure ratio ``(2/(γ+1))^(γ/(γ−1))`` (≈ 0.528 for γ = 1.4), –."""
@@ -125,7 +131,8 @@ def chamber_law(p):
     (made once and cached on them). With ``r`` the downstream over the upstream pressure
     and ``rc = (2/(γ+1))^(γ/(γ−1))``:
 
-    - temperature, the paper's isentropic law: ``Tb = T0 (pb/p_supply)^((γ−1)/γ)``;
+    - temperature, the paper's isentropic law through the chamber's initial state
+      ``(p_init, T0)``: ``Tb = T0 (pb/p_init)^((γ−1)/γ)`` (docs/physics.md §4);
     - orifice, eq (16) and its choked branch (upstream ``Pu, Tu``):
       unchoked (r > rc) ``ṁ = Cd A Pu sqrt(2γ/((γ−1) R Tu)) sqrt(r^(2/γ) − r^((γ+1)/γ))``,
       choked (r <= rc) ``ṁ = Cd A Pu sqrt(γ/(R Tu)) (2/(γ+1))^((γ+1)/(2(γ−1)))``;
@@ -154,7 +161,7 @@ def chamber_law(p):
 
 
 def _make_chamber_law(p):
-    g, R, T0, Cd, p_atm, Ab = p.gamma, p.R, p.T0, p.Cd, p.p_atm, p.Ab
+    g, R, T0, Cd, p_atm, Ab, p_init = p.gamma, p.R, p.T0, p.Cd, p.p_atm, p.Ab, p.p_init
     t_exp, r_crit, choked = (g - 1.0) / g, p.r_crit, p._choked_factor
     unchoked, e1, e2 = 2.0 * g / (g - 1.0), 2.0 / g, (g + 1.0) / g
     sqrt = math.sqrt
@@ -163,7 +170,7 @@ def _make_chamber_law(p):
     def rates(pb, AP, p_supply, height, height_rate):
         if not height > 0.0:
             chamber_height(p, height - p.h0)  # raises the one-line error
-        Tb = T0 * (pb / p_supply) ** t_exp
+        Tb = T0 * (pb / p_init) ** t_exp
         if AP > 0.0:        # fill from the supply at T0
             if pb >= p_supply:
                 m = 0.0

@@ -76,18 +76,19 @@ def orifice_mass_flow(p, A, pu, Tu, pd):
     return scale * math.sqrt(2.0 * g / (g - 1.0) * (r ** (2.0 / g) - r ** ((g + 1.0) / g)))
 
 
-def chamber_temperature(p, pb, p0):
+def chamber_temperature(p, pb):
     """Chamber air temperature, the paper's isentropic law behind eq (18), K.
 
-    ``Tb = T0 (pb/p0)^((γ−1)/γ)``, with ``p0`` the live supply pressure.
+    ``Tb = T0 (pb/Pb,init)^((γ−1)/γ)`` through the chamber's initial state
+    ``(Pb,init, T0)``, ``Pb,init = Patm + Pbias`` (docs/physics.md §4).
 
     Parameters
     ----------
     p : PneumaticParams
-    pb, p0 : float
-        Chamber and supply pressure, Pa (absolute, > 0).
+    pb : float
+        Chamber pressure, Pa (absolute, > 0).
     """
-    return p.T0 * (pb / p0) ** ((p.gamma - 1.0) / p.gamma)
+    return p.T0 * (pb / (p.p_atm + p.p_bias)) ** ((p.gamma - 1.0) / p.gamma)
 
 
 def chamber_volume(p, defl):
@@ -134,13 +135,13 @@ def chamber_mass_flow(p, AP, pb, p_supply, Tb=None):
     pb, p_supply : float
         Chamber and supply pressure, Pa (absolute).
     Tb : float, optional
-        ``chamber_temperature(p, pb, p_supply)`` if the caller has it already, K.
+        ``chamber_temperature(p, pb)`` if the caller has it already, K.
     """
     if AP > 0.0:
         return orifice_mass_flow(p, AP, p_supply, p.T0, pb)
     if AP < 0.0:
         if Tb is None:
-            Tb = chamber_temperature(p, pb, p_supply)
+            Tb = chamber_temperature(p, pb)
         return -orifice_mass_flow(p, -AP, pb, Tb, p.p_atm)
     return 0.0
 
@@ -151,7 +152,7 @@ def held_rates(p, v_reg, p_supply, height, height_rate):
     def f(s, pb):
         if not pb > 0.0:
             return None
-        Tb = chamber_temperature(p, pb, p_supply)
+        Tb = chamber_temperature(p, pb)
         m = chamber_mass_flow(p, regulator_area(p, v_reg, pb), pb, p_supply, Tb)
         h_now = height + height_rate * s
         if not h_now > 0.0:

@@ -194,7 +194,7 @@ def _chamber_rhs(v_reg, p_supply, height, defl_rate, Cd=0.82, k=0.00025, T0=298.
 
     def f(t, x):
         pb = x[0]
-        Tb = T0 * (pb / p_supply) ** ((g - 1) / g)
+        Tb = T0 * (pb / (P_ATM + P_BIAS)) ** ((g - 1) / g)   # isentrope through the rest state
         p_set = 90e3 * min(max(v_reg, 0.0), 10.0) + P_ATM
         AP = min(max(k * (p_set - pb) / p_set, -k), k)
         m = flow(AP, p_supply, T0, pb) if AP > 0 else -flow(-AP, pb, Tb, P_ATM)
@@ -252,7 +252,8 @@ def test_actuator_1_5_10_ms_against_solve_ivp(fmu_dir, case):
         assert np.ptp(p_ref) > 2e5, case                  # it really filled and vented
         # the force is the pressure about the preload times the area (docs/interfaces.md)
         assert np.allclose(rows[:, 1], (p - P_ATM - P_BIAS) * AB, atol=1e-6)
-        assert np.allclose(rows[1:, 3], 298.0 * (p[1:] / p_supply) ** ((g - 1) / g),
+        # the isentrope through the rest state (docs/physics.md §4)
+        assert np.allclose(rows[1:, 3], 298.0 * (p[1:] / (P_ATM + P_BIAS)) ** ((g - 1) / g),
                            rtol=1e-12)
         # m_dot is the mean supply flow over the step just taken
         m_mean = np.diff(x[:, 1]) / h

@@ -140,7 +140,7 @@ def _chamber(t_end, v_reg, p_supply, p0, Cd=0.82, k=0.00025, T0=298.0, g=1.4, R=
 
     def f(t, x):
         pb = x[0]
-        Tb = T0 * (pb / p_supply) ** ((g - 1) / g)
+        Tb = T0 * (pb / (P_ATM + 450e3)) ** ((g - 1) / g)   # isentrope through the rest state
         p_set = 90e3 * v_reg + P_ATM
         AP = min(max(k * (p_set - pb) / p_set, -k), k)
         m = flow(AP, p_supply, T0, pb) if AP > 0 else -flow(-AP, pb, Tb, P_ATM)

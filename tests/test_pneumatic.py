@@ -71,7 +71,7 @@ def test_fill_direction_upstream_is_supply(pb, branch):
 @pytest.mark.parametrize("pb, branch", [(5.0e5, "choked"), (1.5e5, "unchoked")])
 def test_vent_direction_upstream_is_chamber(pb, branch):
     ps, A = 1.0e6, 1.0e-4
-    Tb = T0 * (pb / ps) ** ((G - 1) / G)
+    Tb = T0 * (pb / (PATM + 450e3)) ** ((G - 1) / G)    # isentrope through the rest state
     expect = textbook_choked(A, pb, Tb) if branch == "choked" else paper_eq16(A, pb, Tb, PATM)
     assert chamber_mass_flow(PAR, -A, pb, ps) == pytest.approx(-expect, rel=1e-12)
     assert chamber_mass_flow(PAR, -A, 0.99 * PATM, ps) == 0.0
@@ -88,8 +88,8 @@ def test_regulator_area_eq12_and_clamps():
 
 
 def test_temperature_volume_rate():
-    assert chamber_temperature(PAR, 1e6, 1e6) == T0
-    assert chamber_temperature(PAR, 5e5, 1e6) == pytest.approx(T0 * 0.5 ** (0.4 / 1.4))
+    assert chamber_temperature(PAR, PATM + 450e3) == T0
+    assert chamber_temperature(PAR, 0.5 * (PATM + 450e3)) == pytest.approx(T0 * 0.5 ** (0.4 / 1.4))
     assert chamber_volume(PAR, 0.02) == pytest.approx(0.0129 * 0.12)
     # rigid chamber: ṗ V = γ R T ṁ (eq 18 with V̇ = 0)
     assert pressure_rate(PAR, 5e5, 250.0, 0.1, 1e-3, 0.0) == pytest.approx(1.4 * 287 * 250 * 0.1 / 1e-3)
@@ -99,6 +99,44 @@ def test_volume_guard_is_one_line_error():
     with pytest.raises(ChamberVolumeError, match="defl") as info:
         Actuator(PAR).step(5.0, -0.1, 0.0, 1e6, 1e-3)
     assert "\n" not in str(info.value)
+
+
+def test_no_flow_means_no_temperature_change():
+    """At rest (regulator at its set point p_atm + p_bias: no opening, rigid chamber) the
+    chamber keeps T0 and its pressure, bit for bit, however the supply drains: the
+    isentrope goes through the chamber's own initial state. Referred to the live supply
+    (the paper read literally) T would jump to T0 (551 kPa / 1 MPa)^(2/7) = 251 K in the
+    first step with no air moving."""
+    act = Actuator(PAR)
+    assert act.T == T0
+    v_rest = PAR.p_bias / PAR.kpa_per_volt                     # 5 V: Pset = p_bias
+    for ps in np.linspace(1.0e6, 6.0e5, 200):
+        act.step(v_rest, 0.0, 0.0, ps, 1e-3)
+        assert (act.p, act.T, act.m_dot, act.m_vented) == (PATM + 450e3, T0, 0.0, 0.0)
+
+
+@pytest.mark.parametrize("rate", [0.0, -0.05])
+def test_vent_never_takes_the_chamber_below_atmosphere(rate):
+    """Venting at 0 V from the preload, rigid or compressed: the pressure falls to
+    atmosphere and never below it, at every step."""
+    act, defl, out = Actuator(PAR), 0.0, []
+    for _ in range(1500):
+        act.step(0.0, defl, rate, 1.0e6, 1e-3)
+        defl += rate * 1e-3
+        out.append(act.p)
+    out = np.array(out)
+    assert out.min() >= PATM
+    assert out[-1] - PATM < 0.02 * PAR.p_bias            # it did vent (from 450 kPa gauge)
+
+
+def test_no_flow_at_equal_pressures_exactly():
+    """Chamber at atmosphere with the exhaust commanded, and at the supply pressure with
+    the supply commanded: no flow and no pressure change, exactly."""
+    for p0, v, ps in ((PATM, 0.0, 1.0e6), (8.0e5, 10.0, 8.0e5)):
+        act = Actuator(PAR, p0=p0)
+        for _ in range(50):
+            act.step(v, 0.0, 0.0, ps, 1e-3)
+            assert (act.p, act.m_dot, act.m_vented) == (p0, 0.0, 0.0)
 
 
 def run_actuator(act, schedule, h, ps):
@@ -137,8 +175,8 @@ def test_shut_valve_is_isentropic_and_conserves_mass():
         # p V^γ is what eq (18) conserves with ṁ = 0; with the isentropic Tb at fixed p0
         # the mass p V / (R Tb) ∝ (p V^γ)^(1/γ) is then conserved too
         assert act.p * V ** G == pytest.approx(p0 * V0 ** G, rel=1e-6)
-        m = act.p * V / (R * chamber_temperature(PAR, act.p, ps))
-        assert m == pytest.approx(p0 * V0 / (R * chamber_temperature(PAR, p0, ps)), rel=1e-6)
+        m = act.p * V / (R * chamber_temperature(PAR, act.p))
+        assert m == pytest.approx(p0 * V0 / (R * chamber_temperature(PAR, p0)), rel=1e-6)
         assert act.m_dot == 0.0 and act.m_vented == 0.0
 
 
@@ -148,7 +186,7 @@ def test_mass_balance_with_flow():
     ps, h, n = 1.0e6, 1e-3, 300
     defl, rate = motion(n, h, 0.02, 3.0)
     act = Actuator(PAR)
-    mass = lambda p, V: p * V / (R * chamber_temperature(PAR, p, ps))  # noqa: E731
+    mass = lambda p, V: p * V / (R * chamber_temperature(PAR, p))  # noqa: E731
     m_start, drawn = mass(act.p, chamber_volume(PAR, 0.0)), 0.0
     for k in range(n):
         v = 8.0 if (k // 50) % 2 == 0 else 1.0         # alternately fill and vent
@@ -183,7 +221,7 @@ def test_fill_and_vent_in_one_step_are_split_and_balance_exactly():
     both parts are >= 0 and drawn − vented is the chamber's mass change to rounding."""
     ps, h, n = 1.4e6, 1e-3, 300
     act = Actuator(PAR)
-    mass = lambda p, height: p * PAR.Ab * height / (R * chamber_temperature(PAR, p, ps))  # noqa
+    mass = lambda p, height: p * PAR.Ab * height / (R * chamber_temperature(PAR, p))  # noqa
     m0, net, both = mass(act.p, PAR.h0), 0.0, 0
     for k in range(n):
         act.step(10.0, -0.04 * k * h, -0.04, ps, h)
@@ -202,7 +240,7 @@ def reference(p0, schedule, h, ps):
             pb = y[0]
             V = PAR.Ab * (PAR.h0 + defl + rate * s)
             m = chamber_mass_flow(PAR, regulator_area(PAR, v, pb), pb, ps)
-            return [pressure_rate(PAR, pb, chamber_temperature(PAR, pb, ps), m, V, PAR.Ab * rate)]
+            return [pressure_rate(PAR, pb, chamber_temperature(PAR, pb), m, V, PAR.Ab * rate)]
         sol = solve_ivp(rhs, (0.0, h), [p], method="DOP853", rtol=1e-10, atol=1e-8)
         p = sol.y[0, -1]
         out.append(p)
@@ -251,4 +289,4 @@ def test_outputs():
     assert act.F_total == pytest.approx(5e5 * 0.0129)
     act.step(9.0, 0.0, 0.0, 1e6, 1e-3)
     assert act.m_dot > 0 and act.m_vented == 0.0
-    assert act.T == pytest.approx(T0 * (act.p / 1e6) ** (0.4 / 1.4))
+    assert act.T == pytest.approx(T0 * (act.p / (PATM + 450e3)) ** (0.4 / 1.4))

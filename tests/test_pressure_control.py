@@ -50,7 +50,7 @@ def test_voltage_formula_substituted_back_into_eq12(pb):
 
 def rate_of_flow(m_dot, pb, height, rate):
     """Eq (18) of the reference: the pressure rate a mass flow m_dot gives, Pa/s."""
-    Tb = chamber_temperature(PAR, pb, PS)
+    Tb = chamber_temperature(PAR, pb)
     return pressure_rate(PAR, pb, Tb, m_dot, AB * height, AB * rate)
 
 
@@ -84,7 +84,7 @@ def closed_loop(F_des, defl_fn, t_end):
         volts.append(v)
         m = chamber_mass_flow(PAR, regulator_area(PAR, v, pb), pb, PS)
         V = AB * (PAR.h0 + defl)
-        return [pressure_rate(PAR, pb, chamber_temperature(PAR, pb, PS), m, V, AB * rate)]
+        return [pressure_rate(PAR, pb, chamber_temperature(PAR, pb), m, V, AB * rate)]
 
     t = np.linspace(0.0, t_end, 200)
     sol = solve_ivp(rhs, (0.0, t_end), [P_BIAS], t_eval=t, method="DOP853",

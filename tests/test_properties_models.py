@@ -325,7 +325,7 @@ def reference_step(v_reg, defl, rate, ps, p0, h):
     def rhs(s, y):
         pb = y[0]
         V = PAR.Ab * (PAR.h0 + defl + rate * s)
-        Tb = chamber_temperature(PAR, pb, ps)
+        Tb = chamber_temperature(PAR, pb)
         m = chamber_mass_flow(PAR, regulator_area(PAR, v_reg, pb), pb, ps, Tb)
         return [pressure_rate(PAR, pb, Tb, m, V, PAR.Ab * rate)]
     return solve_ivp(rhs, (0.0, h), [p0], method="DOP853", rtol=1e-10, atol=1e-8).y[0, -1]
@@ -360,7 +360,7 @@ def test_actuator_mass_balance(n, v_reg, defl, rate, ps, p0, h):
     Tb gives d/dt [p V/(R Tb)] = ṁ exactly, so the chamber mass (ideal gas) changes by
     (m_dot − m_vented) h per step, to the integrator's accuracy."""
     def mass(p, d):
-        return p * PAR.Ab * (PAR.h0 + d) / (PAR.R * chamber_temperature(PAR, p, ps))
+        return p * PAR.Ab * (PAR.h0 + d) / (PAR.R * chamber_temperature(PAR, p))
     act = Actuator(PAR, p0=p0)
     m_start, net, d = mass(p0, defl), 0.0, defl
     for _ in range(n):
@@ -605,7 +605,7 @@ def test_chamber_law_at_any_opening_is_eqs_13_to_19_bit_for_bit(par, AP, p_suppl
     """The function the pressure controller inverts, at any opening (the unit openings
     ±1 m² it asks about included), against the reference's eqs (13)-(19)."""
     pb = {"any": pb, "atmosphere": par.p_atm, "supply": p_supply}[at]
-    Tb = chamber_temperature(par, pb, p_supply)
+    Tb = chamber_temperature(par, pb)
     m = chamber_mass_flow(par, AP, pb, p_supply, Tb)
     want = (pressure_rate(par, pb, Tb, m, par.Ab * height, par.Ab * rate), m, Tb)
     assert chamber_law(par)(pb, AP, p_supply, height, rate) == want
