@@ -430,15 +430,18 @@ class UnitSlave(Fmi2Slave):
         """:meth:`do_step` for the shim's fast path, which cannot take an exception.
 
         Returns None when the step succeeded with nothing logged; else the FMI status to
-        return (ok with messages; discard for a step ``do_step`` refused; fatal for a
-        failed one, as PythonFMU reports every exception), the messages left in the log
-        queue for PythonFMU to deliver.
+        return (ok with messages; discard for a step ``do_step`` refused; error for the
+        models' one-line errors, a bad input or a state outside the model, after which
+        this instance stops but no other is harmed (FMI 2.0 §2.1.3); fatal for any other
+        exception, a bug), the messages left in the log queue for PythonFMU to deliver.
+        PythonFMU itself, without the shim, reports every exception as fatal.
         """
         try:
             done = self.do_step(current_time, step_size)
+        except ValueError:           # do_step has logged it
+            return int(Fmi2Status.error)
         except Exception as e:       # noqa: BLE001 (an FMU must not raise into C)
-            if not isinstance(e, ValueError):   # do_step has logged those already
-                self.log(f"{type(e).__name__}: {e}", Fmi2Status.fatal)
+            self.log(f"{type(e).__name__}: {e}", Fmi2Status.fatal)
             return int(Fmi2Status.fatal)
         if not done:                 # as PythonFMU: a step refused is fmi2Discard
             return int(Fmi2Status.discard)

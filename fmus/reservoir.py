@@ -1,5 +1,5 @@
 """Reservoir unit: isothermal supply tank feeding one or two actuators."""
-from models.reservoir import Reservoir as ReservoirModel, ReservoirParams
+from models.reservoir import Reservoir as ReservoirModel, ReservoirParams, draw
 from fmus.base import UnitSlave, input_, output, parameters_of, params_from
 
 _META = {
@@ -42,4 +42,9 @@ class Reservoir(UnitSlave):
         self.m_compressed, self.compressor_on = float(m.m_compressed), bool(m.compressor_on)
 
     def advance(self, t, h):
-        self.model.step(self.m_dot_1 + self.m_dot_2, h)
+        m1, m2 = self.m_dot_1, self.m_dot_2
+        if not (m1 >= 0.0 and m2 >= 0.0):
+            # below zero by rounding: none; beyond it, an error naming the inlet
+            name = self.instance_name
+            m1, m2 = draw(m1, f"{name}.m_dot_1"), draw(m2, f"{name}.m_dot_2")
+        self.model.step(m1 + m2, h)

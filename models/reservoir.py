@@ -9,6 +9,29 @@ from dataclasses import dataclass
 
 from .units import P_ATM, require_finite
 
+#: A draw below zero by at most this much is a unit's rounding and counts as none, kg/s
+#: (1 mg/s, 0.05 L/min of free air; the default compressor delivers 8 g/s). Anything
+#: further below zero would push air back into the supply: an error of the system.
+DRAW_ROUNDING = 1e-6
+
+
+class DrawError(ValueError):
+    """A draw below zero beyond rounding: the connected unit pushes air into the supply."""
+
+
+def draw(value, name):
+    """The mass flow ``value`` drawn through inlet ``name``, checked, kg/s (>= 0).
+
+    A value below zero by no more than :data:`DRAW_ROUNDING` is zero; further below, a
+    :class:`DrawError` naming the inlet (one line).
+    """
+    if value >= 0.0:
+        return value
+    if value >= -DRAW_ROUNDING:
+        return 0.0
+    raise DrawError(f"{name} = {value!r} kg/s: not a draw >= 0 (below zero it would push "
+                    f"air back into the supply)")
+
 
 @dataclass(frozen=True)
 class ReservoirParams:

@@ -122,8 +122,9 @@ def quarter_car(fmu):
 def failing_sync(fmu):
     """A PressureController whose outputs cannot be computed for the inputs set.
 
-    ``p_supply = 0`` makes the control law raise; the shim's own call of ``_sync``
-    fails, and the get must go to PythonFMU, which reports the error.
+    ``defl`` below ``-h0`` (a chamber with no volume) makes the control law raise; the
+    shim's own call of ``_sync`` fails, and the get must go to PythonFMU, which reports
+    the error.
     """
     import ctypes
 
@@ -133,7 +134,7 @@ def failing_sync(fmu):
     f.enterInitializationMode()
     f.exitInitializationMode()
     ok = u.get("v_reg")
-    u.set(p_supply=0.0)
+    u.set(defl=-0.25)
     get = f.dll["fmi2GetReal"]   # raw: fmpy's wrapper raises before we see the status
     get.restype = ctypes.c_int
     status = get(ctypes.c_void_p(f.component), (ctypes.c_uint * 1)(u.vr["v_reg"]),

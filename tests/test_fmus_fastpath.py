@@ -119,14 +119,16 @@ def test_an_output_that_cannot_be_computed_is_reported_by_pythonfmu(shim_dir):
     assert out["ok"] == [pytest.approx(450e3 / 90e3, rel=1e-12)]  # eq (12) inverted, at rest
     assert out["status"] >= 3                  # fmi2Error or fmi2Fatal
     assert out["calls"]["get_real"] == 1       # the shim's _sync failed: PythonFMU's get ran
-    assert any("division by zero" in m for _, m in out["messages"])
+    assert any("chamber volume not positive" in m for _, m in out["messages"])
 
 
 @pytest.mark.parametrize("kind", ["shim", "plain"])
-def test_a_failing_step_is_fatal_with_the_model_message(kind, shim_dir, plain_dir):
+def test_a_failing_step_is_an_error_with_the_model_message(kind, shim_dir, plain_dir):
     d = shim_dir if kind == "shim" else plain_dir
     out = run_fresh("tests.fastpath_tasks:failing_step", str(d / "PneumaticActuator.fmu"))
-    assert out["status"] == 4                  # fmi2Fatal, as PythonFMU gives for a raise
+    # the model's one-line error: fmi2Error on the shim's path (this instance stops, no
+    # other is harmed); PythonFMU alone reports every raise as fmi2Fatal
+    assert out["status"] == (3 if kind == "shim" else 4)
     # the model's one-line error reached the host's logger, as an error, in both builds
     assert (3, "inst: PneumaticActuator: chamber volume not positive: defl = -0.25 m "
                "<= -h0 = -0.1 m") in out["messages"]

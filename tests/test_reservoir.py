@@ -1,8 +1,13 @@
 """Reservoir: isothermal mass balance (closed form) and compressor hysteresis."""
+import os
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
-from models.reservoir import Reservoir, ReservoirParams
+from models.reservoir import DRAW_ROUNDING, DrawError, Reservoir, ReservoirParams, draw
+from tests.fresh import ROOT
 
 R_AIR, T0 = 287.0, 298.0
 
@@ -75,3 +80,53 @@ def test_bad_parameters_are_one_line_errors():
     assert "\n" not in str(info.value)
     with pytest.raises(ValueError, match="m_dot_out"):
         Reservoir(ReservoirParams()).step(-1.0, 1e-3)
+
+
+def test_a_draw_below_zero_by_rounding_is_none_and_beyond_it_an_error():
+    """Issue 14: a flow negative by a unit's rounding counts as none; a real negative
+    draw (air pushed into the supply) is a one-line error naming the inlet."""
+    assert draw(0.02, "r.m_dot_1") == 0.02
+    assert draw(-2.8e-8, "r.m_dot_1") == 0.0 == draw(-DRAW_ROUNDING, "r.m_dot_1")
+    for bad in (-1e-3, float("nan")):
+        with pytest.raises(DrawError, match=r"^r\.m_dot_2 = ") as info:
+            draw(bad, "r.m_dot_2")
+        assert "\n" not in str(info.value)
+
+
+def _reservoir_fed_by(tmp_path, m_dot):
+    """A system: a Table holding ``m_dot`` (kg/s) -> reservoir.m_dot_1, as an .ssd."""
+    from cosim import System, ssp
+
+    csv = tmp_path / "draw.csv"
+    csv.write_text(f"time,m\n0.0,{m_dot!r}\n1.0,{m_dot!r}\n")
+    fmus = ROOT / "build" / "fmus"
+    s = System("draw")
+    s.step = 1e-3
+    s.add_component("table", fmus / "Table.fmu", parameters={"file": str(csv)})
+    s.add_component("reservoir", fmus / "Reservoir.fmu", parameters={"m_dot_2": 0.0})
+    s.connect("table.y[1]", "reservoir.m_dot_1")
+    return ssp.write(s, tmp_path / "draw.ssd")
+
+
+def test_a_real_negative_draw_is_fmi2error_naming_the_inlet(tmp_path):
+    ssd = _reservoir_fed_by(tmp_path, -0.01)
+    proc = subprocess.run([sys.executable, "-m", "cosim", "run", str(ssd), "--stop", "0.01"],
+                          capture_output=True, text=True, cwd=ROOT, timeout=120,
+                          env=dict(os.environ, PYTHONPATH=str(ROOT)))
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    errors = proc.stderr.strip().splitlines()
+    assert len(errors) == 1, proc.stderr
+    assert "component 'reservoir'" in errors[0] and "returned error" in errors[0]
+    assert "reservoir.m_dot_1 = -0.01 kg/s" in errors[0]
+
+
+def test_a_rounding_below_zero_runs_and_draws_nothing(tmp_path):
+    ssd = _reservoir_fed_by(tmp_path, -2.8e-8)
+    out = tmp_path / "draw.csv.out.csv"
+    proc = subprocess.run([sys.executable, "-m", "cosim", "run", str(ssd), "--stop", "0.01",
+                           "--out", str(out), "--record", "reservoir.m_used"],
+                          capture_output=True, text=True, cwd=ROOT, timeout=120,
+                          env=dict(os.environ, PYTHONPATH=str(ROOT)))
+    assert proc.returncode == 0, proc.stderr
+    rows = out.read_text().splitlines()
+    assert len(rows) == 12 and all(r.split(",")[1] == "0.0" for r in rows[1:])
