@@ -10,7 +10,8 @@
  * (which runs whatever this cannot: loops, unit conversions, non-Real sets,
  * instrumented slaves). A status above fmi2Warning stops the loop and is reported with
  * where it happened, for the Python side to raise the same error the Python loop would.
- * Built and loaded by cosim/fastloop.py through ctypes; no Python API is used here.
+ * Built and loaded by cosim/fastloop.py through ctypes, whose mirrors of the structs
+ * below are checked against pneusim_layout() on loading; no Python API is used here.
  */
 #define _POSIX_C_SOURCE 199309L
 #include <stddef.h>
@@ -56,6 +57,34 @@ typedef struct {
 } Timer;
 
 #define WARNING 1
+
+/* The layout of the structs above, for cosim/fastloop.py to compare with its ctypes
+ * mirrors before it runs anything: each struct's size and each field's offset. */
+typedef struct {
+    const char *name;          /* "Stepper" (its size) or "Stepper.fn" (an offset) */
+    size_t value;
+} Layout;
+
+#define SIZE(T) {#T, sizeof(T)}
+#define FIELD(T, f) {#T "." #f, offsetof(T, f)}
+
+static const Layout layout[] = {
+    SIZE(Stepper), FIELD(Stepper, fn), FIELD(Stepper, c), FIELD(Stepper, period),
+    SIZE(Xfer), FIELD(Xfer, fn), FIELD(Xfer, c), FIELD(Xfer, vr), FIELD(Xfer, n),
+    FIELD(Xfer, values), FIELD(Xfer, src), FIELD(Xfer, dst),
+    SIZE(Phase), FIELD(Phase, steppers), FIELD(Phase, n_steppers), FIELD(Phase, xfers),
+    FIELD(Phase, n_xfers),
+    SIZE(Failure), FIELD(Failure, tick), FIELD(Failure, kind), FIELD(Failure, index),
+    FIELD(Failure, status),
+    SIZE(Timer), FIELD(Timer, seconds), FIELD(Timer, calls),
+};
+
+/* Point *out at the layout table; return its length. */
+size_t pneusim_layout(const Layout **out)
+{
+    *out = layout;
+    return sizeof layout / sizeof layout[0];
+}
 
 static double now(void)
 {

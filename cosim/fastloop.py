@@ -13,8 +13,11 @@ into the cache directory (``$COSIM_CACHE``, else ``<tmp>/cosim-<uid>``), named b
 hash of the source and of this interpreter's ABI, so it is built once per machine. A
 library is loaded from there only if that directory and the file are this user's and
 writable by nobody else; otherwise it is compiled into a private temporary directory.
-Without a compiler, or with ``COSIM_FASTLOOP=0``, the Python loop runs: the results are
-the same to the last bit (``tests/test_fastloop.py``), only slower.
+Before it runs anything, its structs' sizes and field offsets (``pneusim_layout``) are
+compared with the ctypes mirrors here: a mismatch refuses the C loop with a warning
+naming the field. Without a compiler, with such a mismatch, or with
+``COSIM_FASTLOOP=0``, the Python loop runs: the results are the same to the last bit
+(``tests/test_fastloop.py``), only slower.
 """
 from __future__ import annotations
 
@@ -25,6 +28,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -60,6 +64,15 @@ class _Failure(ctypes.Structure):
 class CallTimer(ctypes.Structure):
     """Wall time (s) and count of the FMI calls the C loop made (benchmarks)."""
     _fields_ = [("seconds", ctypes.c_double), ("calls", ctypes.c_longlong)]
+
+
+class _Layout(ctypes.Structure):
+    _fields_ = [("name", ctypes.c_char_p), ("value", ctypes.c_size_t)]
+
+
+#: the ctypes mirror of each struct of fastloop.c, by its C name
+MIRRORS = {"Stepper": _Stepper, "Xfer": _Xfer, "Phase": _Phase, "Failure": _Failure,
+           "Timer": CallTimer}
 
 
 #: Set to a :class:`CallTimer` before a run to have the C loop time its FMI calls (two
@@ -101,8 +114,42 @@ def library():
     # arguments per base step would cost more than the call)
     lib.pneusim_run_ticks.restype = ctypes.c_int
     lib.pneusim_run_steps.restype = ctypes.c_int
+    problem = layout_mismatch(lib)
+    if problem is not None:
+        warnings.warn(f"cosim.fastloop: {problem}; the C loop is not used (the Python "
+                      "loop runs, with the same results, slower)", RuntimeWarning,
+                      stacklevel=2)
+        return None
     _lib = lib
     return _lib
+
+
+def layout_mismatch(lib, mirrors=None) -> str | None:
+    """How the C loop's structs (``pneusim_layout``) differ from their ctypes mirrors
+    (:data:`MIRRORS`): the first size or offset that differs, a field on one side
+    only; None if they agree."""
+    mirrors = MIRRORS if mirrors is None else mirrors
+    table = ctypes.POINTER(_Layout)()
+    lib.pneusim_layout.restype = ctypes.c_size_t
+    n = lib.pneusim_layout(ctypes.byref(table))
+    c_side = {table[i].name.decode(): table[i].value for i in range(n)}
+    py_side = {}
+    for struct, mirror in mirrors.items():
+        py_side[struct] = ctypes.sizeof(mirror)
+        for field, *_ in mirror._fields_:
+            py_side[f"{struct}.{field}"] = getattr(mirror, field).offset
+    fields_first = sorted(c_side.keys() | py_side.keys(),
+                          key=lambda n: (n.split(".")[0], "." not in n, n))
+    for name in fields_first:
+        if name not in py_side:
+            return f"fastloop.c has {name}, its ctypes mirror in cosim/fastloop.py has not"
+        if name not in c_side:
+            return f"cosim/fastloop.py has {name}, fastloop.c has not"
+        if c_side[name] != py_side[name]:
+            what = "size of" if "." not in name else "offset of"
+            return (f"the {what} {name} is {c_side[name]} in fastloop.c but "
+                    f"{py_side[name]} in its ctypes mirror in cosim/fastloop.py")
+    return None
 
 
 def owned_privately(path: Path) -> bool:

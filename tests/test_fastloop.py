@@ -12,6 +12,9 @@ from __future__ import annotations
 
 import pytest
 
+import ctypes
+
+from cosim import fastloop
 from tests import fmu_tasks
 from tests.fresh import ROOT, run_fresh
 from tests.testfmus import build as build_test_fmus
@@ -113,3 +116,31 @@ def test_a_cache_others_can_write_to_is_not_loaded_from(tmp_path):
     elsewhere = run_fresh("tests.fastloop_tasks:loaded_library",
                           env={"COSIM_CACHE": str(cache)})
     assert elsewhere is not None and not elsewhere.startswith(str(cache))
+
+
+class _Short(ctypes.Structure):  # a stepper mirror that lacks a field
+    _fields_ = [("fn", ctypes.c_void_p), ("c", ctypes.c_void_p)]
+
+
+def test_the_c_structs_match_their_ctypes_mirrors_and_a_difference_is_named():
+    lib = fastloop.library()
+    assert lib is not None
+    assert fastloop.layout_mismatch(lib) is None
+
+    class Swapped(ctypes.Structure):  # the same fields, two of them in another order
+        _fields_ = [("fn", ctypes.c_void_p), ("period", ctypes.c_longlong),
+                    ("c", ctypes.c_void_p)]
+
+    assert fastloop.layout_mismatch(lib, {**fastloop.MIRRORS, "Stepper": _Short}) == (
+        "fastloop.c has Stepper.period, its ctypes mirror in cosim/fastloop.py has not")
+    assert fastloop.layout_mismatch(lib, {**fastloop.MIRRORS, "Stepper": Swapped}) == (
+        "the offset of Stepper.c is 8 in fastloop.c but 16 in its ctypes mirror "
+        "in cosim/fastloop.py")
+
+
+def test_a_layout_mismatch_refuses_the_c_loop_with_a_warning(monkeypatch):
+    monkeypatch.setattr(fastloop, "MIRRORS", {**fastloop.MIRRORS, "Stepper": _Short})
+    monkeypatch.setattr(fastloop, "_tried", False)
+    monkeypatch.setattr(fastloop, "_lib", None)
+    with pytest.warns(RuntimeWarning, match=r"has Stepper.period, .* the C loop is not used"):
+        assert fastloop.library() is None
