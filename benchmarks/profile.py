@@ -40,13 +40,13 @@ def _layer(filename, func):
     where = f"{filename}:{func}"
     if filename.endswith("cosim/slave.py") and func in ("get", "set", "do_step"):
         return FMI_LAYER
-    # _Get.run/_Set.run call fmi2Get*/fmi2Set* directly (ctypes is not a profiled
-    # entry): their self time is the FMI calls plus a loop of a few tuple unpackings
-    if filename.endswith("cosim/algorithm.py") and func in ("run", "step"):
+    # the Python executor calls fmi2Get*/fmi2Set*/fmi2DoStep directly (ctypes is not
+    # a profiled entry): its self time is the FMI calls plus a loop of tuple unpackings
+    if filename.endswith("cosim/executor.py") and func in ("run_ticks", "get", "set_"):
         return FMI_LAYER
     # the C loop (cosim/fastloop.c) makes every call of a block: its self time is the
     # loop, the shim and what is left of the crossing, the units' Python not included
-    if filename.endswith("cosim/fastloop.py") and func in ("run", "run_steps"):
+    if filename.endswith("cosim/fastloop.py") and func in ("run_ticks", "run_steps"):
         return FMI_LAYER
     for name, key in LAYERS:
         if key in where:

@@ -16,98 +16,25 @@ the same or a faster rate); the others' outputs are held. Internally time advanc
 micro-ticks ``δ = H / L`` (``L`` the least common denominator of the rates) counted in
 integers, so no time drifts; the last step is shortened to end exactly at the stop time.
 
-The algorithm never knows who records: it exposes :attr:`columns` and :meth:`sample`.
+The schedule is data: :func:`cosim.plan.build` makes the :class:`~cosim.plan.Plan`
+of a run once (who steps at each micro-tick, the gets and sets in order), and an
+executor (:mod:`cosim.executor`: in C where it can, else in Python) runs its
+micro-ticks. The algorithm keeps the clock (which ticks run, the shortened last step
+to the stop time), initialization, and what happens on a failure (the samples made
+are kept, the error goes on). It uses the slaves only through
+:class:`cosim.slave.Slave`, and never knows who records: it exposes :attr:`columns`
+and :meth:`sample`.
 """
 from __future__ import annotations
 
-import ctypes
 import math
-from fractions import Fraction
 
-import numpy as np
-
-from . import fastloop
-from . import graph as graphmod
+from . import executor as executormod
+from . import plan as planmod
 from .errors import SimulationError, SystemDescriptionError
-from .slave import DTYPES, WARNING as _WARNING
+from .slave import Slave
 
 ALGORITHMS = ("gauss-seidel", "jacobi")
-
-
-class _Set:
-    """Set a batch of inputs of one slave from the value vector ``y`` (``u = f·y + o``)."""
-
-    __slots__ = ("slave", "parts", "component")
-
-    def __init__(self, slave, component, parts):
-        self.slave, self.component, self.parts = slave, component, parts
-
-    def run(self, y):
-        for batch, src, fac, off, tmp, fn, args in self.parts:
-            if tmp is None:  # Real without transformation: straight into the batch
-                y.take(src, out=batch.values)  # the method: np.take costs 2.5x as much
-            else:
-                y.take(src, out=tmp)
-                tmp *= fac
-                tmp += off
-                if batch.type == "Real":
-                    batch.values[:] = tmp
-                elif batch.type == "Boolean":
-                    np.not_equal(tmp, 0.0, out=batch.values, casting="unsafe")
-                else:
-                    np.rint(tmp, out=tmp)
-                    batch.values[:] = tmp
-            if fn is None:
-                self.slave.set(batch)
-            else:  # the raw FMI call: one Python call level less per exchange
-                status = fn(*args)
-                if status > _WARNING:
-                    batch.check(status, f"fmi2Set{batch.type}")
-
-
-class _Get:
-    """Get a batch of outputs of one slave into its slots of ``y``."""
-
-    __slots__ = ("slave", "parts", "component")
-
-    def __init__(self, slave, component, parts):
-        self.slave, self.component, self.parts = slave, component, parts
-
-    def run(self, y):
-        for batch, dst, fn, args in self.parts:
-            if fn is None:
-                self.slave.get(batch)
-            else:  # the raw FMI call: one Python call level less per exchange
-                status = fn(*args)
-                if status > _WARNING:
-                    batch.check(status, f"fmi2Get{batch.type}")
-            if dst is not None:  # non-Real: the batch has its own integer buffer
-                y[dst] = batch.values
-
-
-class _Loop:
-    """Repeat a loop's set/get sweeps until its outputs change by less than the tolerance."""
-
-    __slots__ = ("ops", "idx", "prev", "cur", "rtol", "atol", "max_iter", "names", "clock")
-
-    def __init__(self, ops, idx, names, rtol, atol, max_iter, clock):
-        self.ops, self.idx, self.names = ops, np.asarray(idx, dtype=np.intp), names
-        self.prev, self.cur = np.zeros(len(idx)), np.zeros(len(idx))
-        self.rtol, self.atol, self.max_iter, self.clock = rtol, atol, max_iter, clock
-
-    def run(self, y):
-        y.take(self.idx, out=self.prev)
-        for _ in range(self.max_iter):
-            for op in self.ops:
-                op.run(y)
-            y.take(self.idx, out=self.cur)
-            err = np.abs(self.cur - self.prev) - self.atol - self.rtol * np.abs(self.cur)
-            if np.all(err <= 0.0):  # NaN compares False: a diverged loop does not "converge"
-                return
-            self.prev[:] = self.cur
-        raise SimulationError(
-            f"algebraic loop {' <-> '.join(self.names)} did not converge in "
-            f"{self.max_iter} iterations at t = {self.clock():.9g} s")
 
 
 class FixedStepAlgorithm:
@@ -130,6 +57,8 @@ class FixedStepAlgorithm:
         The variables to sample; default every output of every component.
     rtol, atol, max_iter : float, float, int
         Loop convergence: ``|Δy| ≤ atol + rtol·|y|`` for every loop output.
+    fast : bool
+        Run the micro-ticks in C where the plan allows it (:mod:`cosim.fastloop`).
     """
 
     def __init__(self, slaves, models, connections, step, *, rates=None,
@@ -139,103 +68,20 @@ class FixedStepAlgorithm:
             raise SystemDescriptionError(f"algorithm {algorithm!r}: expected one of {', '.join(ALGORITHMS)}")
         if not step > 0:
             raise SystemDescriptionError(f"step {step!r}: must be positive")
+        _check_slaves(slaves)
         self.slaves, self.models, self.algorithm = slaves, models, algorithm
-        #: run the micro-ticks in C where every call of a phase is a raw one (fastloop)
-        self.fast = fast
-        self.compiled = None
-        self._times_after = None  # micro-ticks the C loop ran since the slaves' times
         self.step_size = float(step)
-        self._tol = (rtol, atol, max_iter)
         self._connections = [c for c in connections if c.start[0] and c.end[0]]
-        self._set_rates(rates or {})
-        if record is None:
-            record = [(c, v.name) for c, md in models.items() for v in md.by_causality("output")]
-        self.record = list(record)
-        ft = {c: md.feedthrough for c, md in models.items()}
-        outs = [r for r in self.record if models[r[0]].variables[r[1]].causality == "output"]
-        self.graph = graphmod.build(ft, [(c.start, c.end) for c in self._connections], outs)
-        self.schedule = graphmod.schedule(self.graph, list(slaves))
-        self._allocate()
+        #: the run's schedule as data (:mod:`cosim.plan`)
+        self.plan = planmod.build(slaves, models, self._connections, self.step_size,
+                                  rates=rates, jacobi=algorithm == "jacobi", record=record,
+                                  rtol=rtol, atol=atol, max_iter=max_iter)
+        self.record = list(self.plan.record)
+        self.ticks_per_step, self.period = self.plan.ticks_per_step, self.plan.period
+        #: what runs the plan (:func:`cosim.executor.select`): kind "C" or "Python"
+        self.executor = executormod.select(self.plan, fast)
         self.time = 0.0
         self.done = False
-
-    # -- set-up ----------------------------------------------------------------------
-    def _set_rates(self, rates):
-        self.ticks_per_step, self.period = _periods({c: rates.get(c, 1) for c in self.slaves})
-        self._cycle = math.lcm(*self.period.values()) if self.period else 1
-
-    def _allocate(self):
-        """Give every read variable a slot of ``y``; a get batch's Reals are contiguous."""
-        self.slot: dict[tuple[str, str], int] = {}
-        for op in _flatten(self.schedule):
-            if op.kind == "get":
-                for var in sorted(op.variables, key=lambda v: self._type(op.component, v) != "Real"):
-                    self.slot[(op.component, var)] = len(self.slot)
-        self._extra: dict[str, list[str]] = {}
-        for comp, var in self.record:
-            if (comp, var) not in self.slot:
-                self._extra.setdefault(comp, []).append(var)
-                self.slot[(comp, var)] = len(self.slot)
-        self.y = np.zeros(len(self.slot))
-        self._source = {c.end: c for c in self._connections}
-        self._record_idx = np.array([self.slot[r] for r in self.record], dtype=np.intp)
-
-    def _type(self, comp, var):
-        return self.models[comp].variables[var].type
-
-    def _vrs(self, comp, variables):
-        md = self.models[comp]
-        return [md.variables[v].value_reference for v in variables]
-
-    def _compile_op(self, op):
-        slave = self.slaves[op.component]
-        parts, by_type = [], {}
-        for var in op.variables:
-            by_type.setdefault(self._type(op.component, var), []).append(var)
-        for type_, names in sorted(by_type.items(), key=lambda kv: kv[0] != "Real"):
-            if type_ not in DTYPES:
-                raise SystemDescriptionError(
-                    f"component {op.component!r}: variable {names[0]!r} of type {type_} cannot be exchanged")
-            vrs = self._vrs(op.component, names)
-            if op.kind == "get":
-                idx = [self.slot[(op.component, v)] for v in names]
-                if type_ == "Real":
-                    b = slave.batch(type_, vrs, out=self.y[idx[0]:idx[-1] + 1])
-                    parts.append((b, None) + _raw(b, 0))
-                else:
-                    b = slave.batch(type_, vrs)
-                    parts.append((b, np.array(idx, dtype=np.intp)) + _raw(b, 0))
-            else:
-                conns = [self._source[(op.component, v)] for v in names]
-                src = np.array([self.slot[c.start] for c in conns], dtype=np.intp)
-                fac = np.array([c.factor for c in conns])
-                off = np.array([c.offset for c in conns])
-                plain = type_ == "Real" and np.all(fac == 1.0) and np.all(off == 0.0)
-                tmp = None if plain else np.zeros(len(names))
-                b = slave.batch(type_, vrs)
-                parts.append((b, src, fac, off, tmp) + _raw(b, 1))
-        return (_Get if op.kind == "get" else _Set)(slave, op.component, parts)
-
-    def _compile(self, ops, active, jacobi):
-        """Compiled operations for the components in ``active``, in schedule order."""
-        out = []
-        if jacobi:
-            flat = [op for op in _flatten(ops) if op.component in active]
-            ops = [op for op in flat if op.kind == "get"] + [op for op in flat if op.kind == "set"]
-        for op in ops:
-            if isinstance(op, graphmod.Loop):
-                sub = [o for o in op.ops if o.component in active]
-                gets = [(o.component, v) for o in sub if o.kind == "get" for v in o.variables]
-                if sub:
-                    out.append(_Loop([self._compile_op(o) for o in sub],
-                                     [self.slot[g] for g in gets], op.variables,
-                                     *self._tol, clock=lambda: self.time))
-            elif op.component in active:
-                out.append(self._compile_op(op))
-        for comp, names in self._extra.items():
-            if comp in active:
-                out.append(self._compile_op(graphmod.Op("get", comp, tuple(names))))
-        return out
 
     # -- run -------------------------------------------------------------------------
     def initialize(self, start, stop, parameters=None):
@@ -246,62 +92,42 @@ class FixedStepAlgorithm:
         if not stop > start:
             raise SystemDescriptionError(f"stop time {stop!r}: must be after the start time {start!r}")
         self.start, self.stop, self.time = float(start), float(stop), float(start)
-        self._delta = self.step_size / self.ticks_per_step
+        plan, ex = self.plan, self.executor
+        self._delta = plan.delta
         self._ticks = _whole_ticks(self.start, self.stop, self._delta)
         self._tick = 0
-        full = self._compile(self.schedule, set(self.slaves), jacobi=False)
+        ex.begin(self.start)
         for name, slave in self.slaves.items():
             self._set_parameters(name, slave, (parameters or {}).get(name, {}))
             slave.setup_experiment(self.start, self.stop)
         try:
             for slave in self.slaves.values():
                 slave.enter_initialization_mode()
-            for op in full:
-                op.run(self.y)
+            ex.run_calls(plan.initial, self.start)
             for slave in self.slaves.values():
                 slave.exit_initialization_mode()
-            for op in full:  # outputs may be recomputed on leaving initialization
-                op.run(self.y)
+            ex.run_calls(plan.initial, self.start)  # outputs may change on leaving it
         except SimulationError as exc:  # a NaN fed in is the cause to name, if there is one
             self._refuse_non_finite_inputs(f"; then {exc}")
             raise
         self._refuse_non_finite_inputs()
-        self._full = self._compile(self.schedule, set(self.slaves), self.algorithm == "jacobi")
-        self._phases = [self._phase(r) for r in range(self._cycle)]
-        #: the phases in C (cosim.fastloop), or None: the Python loop of step() runs them
-        self.compiled = fastloop.CompiledTicks.of(self._phases, self.y) if self.fast else None
         self.done = False
 
     def _refuse_non_finite_inputs(self, then=""):
         """An exchanged value that is NaN or infinite in initialization stops the run
         there, naming its source, instead of surfacing as another unit's error (``then``:
         that error, appended). Slots not read yet hold 0.0, so only values read count."""
+        y, slot = self.plan.y, self.plan.slot
         bad = [c for c in self._connections
-               if c.start in self.slot and not math.isfinite(self.y[self.slot[c.start]])]
+               if c.start in slot and not math.isfinite(y[slot[c.start]])]
         if bad:
             c = bad[0]
             what = "after initialization" if not then else "in initialization"
             more = f" (and {len(bad) - 1} more connections)" if len(bad) > 1 else ""
             raise SimulationError(
-                f"{what}, output {'.'.join(c.start)} = {self.y[self.slot[c.start]]} "
+                f"{what}, output {'.'.join(c.start)} = {y[slot[c.start]]} "
                 f"feeds {'.'.join(c.end)}{more}: an FMU gave a value that is not a finite "
                 f"number{then}")
-
-    def _phase(self, r):
-        """What happens at micro-tick ``m`` with ``m % cycle == r``: who steps, what runs.
-
-        ``(steppers, program)``: ``steppers`` are ``(raw fn, instance, check, slave,
-        period)`` (fn None: call ``slave.do_step``), ``program`` the flat form of the
-        compiled operations (:func:`_program`).
-        """
-        due = [c for c, p in self.period.items() if (r + 1) % p == 0]
-        steppers = []
-        for c in due:
-            slave = self.slaves[c]
-            fn, inst, check = getattr(slave, "raw_step", None) or (None, None, None)
-            steppers.append((fn, inst, check, slave, self.period[c]))
-        return steppers, _program(self._compile(self.schedule, set(due),
-                                                self.algorithm == "jacobi"))
 
     def _set_parameters(self, name, slave, values):
         md = self.models[name]
@@ -314,6 +140,15 @@ class FixedStepAlgorithm:
             batch.values[0] = value
             slave.set(batch)
 
+    def _run(self, run, first, *args):
+        """``run(first, *args)`` of the executor; the clock follows it, also when a
+        call fails (then it stands at the failing micro-tick, as the error says)."""
+        ex = self.executor
+        try:
+            run(first, *args)
+        finally:
+            self._tick, self.time = ex.tick, ex.time
+
     def step(self) -> float:
         """Advance to the next base communication point (or the stop time); return it."""
         if self.done:
@@ -322,70 +157,34 @@ class FixedStepAlgorithm:
             self._finish()
             return self.time
         end = min((self._tick // self.ticks_per_step + 1) * self.ticks_per_step, self._ticks)
-        y, delta, t0, phases, cycle = self.y, self._delta, self.start, self._phases, self._cycle
-        if self.compiled is not None:
-            self._tick, self.time, failure = self.compiled.run(self._tick, end, cycle, t0,
-                                                               delta)
-            if failure is not None:
-                self._raise_failure(*failure)
-            self._times_after = self._tick  # the slaves' times, told when needed
-            end = self._tick  # nothing left for the loop below
-        take, double = y.take, _double
-        while self._tick < end:
-            m = self._tick
-            steppers, program = phases[m % cycle]
-            self.time = t0 + (m + 1) * delta
-            for fn, inst, check, slave, p in steppers:
-                t, h = t0 + (m + 1 - p) * delta, p * delta
-                if fn is None:
-                    slave.do_step(t, h)
-                    continue
-                slave.time = t
-                status = fn(inst, double(t), double(h), 1)
-                if status > _WARNING:
-                    check(status, h)
-            # one flat loop over every get and set of this tick (see _program)
-            for src, dst, values, fn, args, check, what, op in program:
-                if op is not None:
-                    op.run(y)
-                    continue
-                if src is not None:
-                    take(src, out=values)
-                status = fn(*args)
-                if status > _WARNING:
-                    check(status, what)
-                if dst is not None:
-                    y[dst] = values
-            self._tick = m + 1
+        self._run(self.executor.run_ticks, self._tick, end)
         # at the stop time: bring slower components up to it now. Short of it: the last
         # full communication point is returned (and recorded) on its own, and the
         # shortened step to the stop time is the next call
-        if self._tick == self._ticks and self.stop - self.time <= _tolerance(t0, self.stop, delta):
+        if (self._tick == self._ticks
+                and self.stop - self.time <= _tolerance(self.start, self.stop, self._delta)):
             self._finish()
         return self.time
 
-    def advance(self, times: np.ndarray, rows: np.ndarray):
+    def advance(self, times, rows):
         """Up to ``len(times)`` calls of :meth:`step`, each sampled into ``times[k]`` and
         ``rows[k]`` (:meth:`sample`); return ``(k, error)``.
 
         ``k`` steps were made and sampled; ``error`` is None, or the exception the next
         step raised, for the caller to raise once it has the ``k`` samples. Whole base
-        steps but the run's last go to the C loop in one call when there is one (the
-        last, with whatever ends the run, is :meth:`step`'s); the results are those of
-        calling :meth:`step` and :meth:`sample` in turn.
+        steps but the run's last go to the executor in one call (the last, with
+        whatever ends the run, is :meth:`step`'s); the results are those of calling
+        :meth:`step` and :meth:`sample` in turn.
         """
-        k, n = 0, len(times)
+        k, n, tps = 0, len(times), self.ticks_per_step
         try:
-            if self.compiled is not None and not self.done:
-                tps = self.ticks_per_step
-                whole = min(n, (self._ticks - self._tick) // tps - 1)
-                if whole > 0 and self._tick % tps == 0:
-                    self._tick, self.time, k, failure = self.compiled.run_steps(
-                        self._tick, tps, self._cycle, self.start, self._delta,
-                        self._record_idx, times[:whole], rows[:whole])
-                    self._times_after = self._tick
-                    if failure is not None:
-                        self._raise_failure(*failure)
+            whole = min(n, (self._ticks - self._tick) // tps - 1)
+            if not self.done and whole > 0 and self._tick % tps == 0:
+                first = self._tick
+                try:
+                    self._run(self.executor.run_steps, first, times[:whole], rows[:whole])
+                finally:
+                    k = (self._tick - first) // tps
             while k < n and not self.done:
                 times[k] = self.step()
                 self.sample(rows[k])
@@ -394,50 +193,15 @@ class FixedStepAlgorithm:
             return k, exc
         return k, None
 
-    def _raise_failure(self, tick, kind, index, status):
-        """Raise what the Python loop would have raised for the call the C loop reports."""
-        steppers, program = self._phases[tick % self._cycle]
-        self.time = self.start + (tick + 1) * self._delta
-        self._times_after = None
-        self._tell_slave_times(tick + 1)  # the steps of the failing tick were made
-        if kind == 1:
-            _fn, _inst, check, slave, p = steppers[index]
-            slave.time = self.start + (tick + 1 - p) * self._delta
-            check(status, p * self._delta)
-        else:
-            _src, _dst, _values, _fn, _args, check, what, _op = program[index]
-            check(status, what)
-        raise SimulationError(f"an FMI call failed at t = {self.time:.9g} s (status {status})")
-
-    def _tell_slave_times(self, done=None):
-        """Each slave's last communication point after ``done`` micro-ticks (default:
-        after the C loop's last run), as the Python loop leaves it: the time in an error
-        message of a later call."""
-        if done is None:
-            done, self._times_after = self._times_after, None
-            if done is None:
-                return
-        t0, delta = self.start, self._delta
-        for c, p in self.period.items():
-            k = (done // p) * p
-            if k:
-                self.slaves[c].time = t0 + (k - p) * delta
-
-    def _behind(self):
-        """(slave, last communication point) of the components not yet at the stop time."""
-        return [(self.slaves[c], last) for c, last in
-                _last_points(self.period, self._ticks, self.start, self.stop, self._delta)]
-
     def _finish(self):
         """Bring every component to exactly the stop time with one shortened step."""
-        self._tell_slave_times()
-        behind = self._behind()
+        behind = [(self.slaves[c], last) for c, last in
+                  _last_points(self.period, self._ticks, self.start, self.stop, self._delta)]
         self.time = self.stop
         for slave, last in behind:
             slave.do_step(last, self.stop - last)
         if behind:
-            for op in self._full:
-                op.run(self.y)
+            self.executor.run_calls(self.plan.full, self.stop)
         self.done = True
 
     @property
@@ -457,67 +221,24 @@ class FixedStepAlgorithm:
     def units(self) -> dict[str, str]:
         return {f"{c}.{v}": self.models[c].variables[v].unit or "" for c, v in self.record}
 
-    def sample(self, out: np.ndarray) -> np.ndarray:
+    def sample(self, out):
         """The recorded variables' current values, into ``out``."""
-        return self.y.take(self._record_idx, out=out)
+        return self.plan.y.take(self.plan.record_idx, out=out)
 
     def terminate(self):
-        self._tell_slave_times()
         for slave in self.slaves.values():
             slave.terminate()
 
 
-def _program(ops):
-    """The compiled operations of a tick as one flat list for :meth:`FixedStepAlgorithm.step`.
-
-    Each entry is ``(src, dst, values, fn, args, check, what, op)``: a raw get of one
-    batch (``src`` None; ``dst`` the slots of ``y`` a non-Real batch is copied to after
-    the call, None for Reals, got straight into ``y``), a plain set of Reals
-    (``y.take(src, out=values)``, then the call), or, with ``op`` set, an operation run
-    as it is (a loop, a transformed or non-Real set, a slave without raw entry points).
-    The same calls in the same order as running the operations, one Python call level
-    less for each.
-    """
-    out = []
-    for op in ops:
-        parts = op.parts if isinstance(op, (_Get, _Set)) else None
-        if isinstance(op, _Get) and all(fn is not None for _, _, fn, _ in parts):
-            out += [(None, dst, b.values, fn, args, b.check, f"fmi2Get{b.type}", None)
-                    for b, dst, fn, args in parts]
-        elif isinstance(op, _Set) and all(fn is not None and tmp is None
-                                          for _, _, _, _, tmp, fn, _ in parts):
-            out += [(src, None, b.values, fn, args, b.check, f"fmi2Set{b.type}", None)
-                    for b, src, _, _, _, fn, args in parts]
-        else:
-            out.append((None, None, None, None, None, None, None, op))
-    return out
-
-
-_double = ctypes.c_double
-
-
-def _raw(batch, which):
-    """``(fn, args)`` of the batch's raw get (0) or set (1) call, or ``(None, None)``."""
-    raw = getattr(batch, "raw", None)
-    return (None, None) if raw is None else (raw[which], raw[2])
-
-
-def _flatten(ops):
-    for op in ops:
-        if isinstance(op, graphmod.Loop):
-            yield from op.ops
-        else:
-            yield op
-
-
-def _periods(rates: dict) -> tuple[int, dict]:
-    """Micro-ticks per base step and each component's period in micro-ticks."""
-    r = {c: Fraction(rate) for c, rate in rates.items()}
-    for c, rate in r.items():
-        if rate <= 0 or (rate.numerator != 1 and rate.denominator != 1):
-            raise SystemDescriptionError(f"component {c!r}: rate {rate} must be n or 1/n")
-    ticks_per_step = math.lcm(*(q.denominator for q in r.values())) if r else 1
-    return ticks_per_step, {c: int(q * ticks_per_step) for c, q in r.items()}
+def _check_slaves(slaves: dict) -> None:
+    """Every slave must offer what :class:`cosim.slave.Slave` declares (a TypeError,
+    naming what it lacks: a bug of the host that made it, not the user's)."""
+    for name, slave in slaves.items():
+        if not isinstance(slave, Slave):
+            lacks = sorted(m for m in (*Slave.__abstractmethods__, "name")
+                           if not hasattr(slave, m))
+            raise TypeError(f"slave {name!r}: a {type(slave).__name__} is not a "
+                            f"cosim.slave.Slave (it lacks {', '.join(lacks)})")
 
 
 def _tolerance(start: float, stop: float, delta: float) -> float:
@@ -552,6 +273,6 @@ def shortened_last_step(rates: dict, start: float, stop: float, step: float) -> 
 
     ``rates`` maps every component to its rate (1, n or 1/n of the base ``step``).
     """
-    ticks_per_step, period = _periods(rates)
+    ticks_per_step, period = planmod.periods(rates)
     delta = step / ticks_per_step
     return dict(_last_points(period, _whole_ticks(start, stop, delta), start, stop, delta))

@@ -3,13 +3,14 @@
  * cosim.algorithm.FixedStepAlgorithm, for phases made only of raw FMI calls.
  *
  * Per micro-tick m (phase m % cycle): every component due steps with
- * fmi2DoStep(t0 + (m + 1 - p) delta, p delta), then the tick's gets and sets run in
- * schedule order, a set gathering its values from the master's vector y first, an
- * Integer or Boolean get copying its values to their slots of y after. These
- * are the calls, in the order, with the arithmetic, of the Python loop in algorithm.py
- * (which runs whatever this cannot: loops, unit conversions, non-Real sets,
- * instrumented slaves). A status above fmi2Warning stops the loop and is reported with
- * where it happened, for the Python side to raise the same error the Python loop would.
+ * fmi2DoStep(t0 + (m + 1 - p) delta, p delta) and, if that succeeded, has its time
+ * set to the tick's end; then the tick's gets and sets run in schedule order, a set
+ * gathering its values from the master's vector y first, an Integer or Boolean get
+ * copying its values to their slots of y after. These are the calls, in the order,
+ * with the arithmetic, of the Python executor in cosim/executor.py (which runs
+ * whatever this cannot: loops, unit conversions, non-Real sets, instrumented
+ * slaves). A status above fmi2Warning stops the loop and is reported with where it
+ * happened, for the Python side to raise the same error the Python executor would.
  * Built and loaded by cosim/fastloop.py through ctypes, whose mirrors of the structs
  * below are checked against pneusim_layout() on loading; no Python API is used here.
  */
@@ -25,6 +26,7 @@ typedef struct {
     step_fn fn;
     void *c;
     long long period;          /* micro-ticks */
+    double *time;              /* the slave's time: the tick's end after a good step */
 } Stepper;
 
 typedef struct {
@@ -70,6 +72,7 @@ typedef struct {
 
 static const Layout layout[] = {
     SIZE(Stepper), FIELD(Stepper, fn), FIELD(Stepper, c), FIELD(Stepper, period),
+    FIELD(Stepper, time),
     SIZE(Xfer), FIELD(Xfer, fn), FIELD(Xfer, c), FIELD(Xfer, vr), FIELD(Xfer, n),
     FIELD(Xfer, values), FIELD(Xfer, src), FIELD(Xfer, dst),
     SIZE(Phase), FIELD(Phase, steppers), FIELD(Phase, n_steppers), FIELD(Phase, xfers),
@@ -134,6 +137,7 @@ int pneusim_run_ticks(const Phase *phases, long long cycle, double *y, long long
             tally(timer, since);
             if (status > WARNING)
                 return fail(failure, tick, m, 1, i, status);
+            *s->time = *time;
         }
         for (size_t i = 0; i < ph->n_xfers; i++) {
             const Xfer *x = &ph->xfers[i];

@@ -1,12 +1,13 @@
-"""The master's inner loop in C, for ticks made only of raw FMI calls (``fastloop.c``).
+"""The C executor: a plan's micro-ticks in C where every call is a raw one (``fastloop.c``).
 
-:class:`cosim.algorithm.FixedStepAlgorithm` runs a base step's micro-ticks in Python,
-or, when every phase is nothing but raw ``fmi2DoStep``/``fmi2GetReal``/``fmi2SetReal``
-calls on FMUs loaded through ctypes (what :class:`cosim.slave.FmpySlave` gives), hands
-them to :func:`pneusim_run_ticks` in C: the same calls in the same order with the same
-arithmetic, without the 1 µs of Python around each of the 23 calls per step of the
-pneumatic quarter car. A failing call comes back with where it happened, and the Python
-side raises the error the Python loop would have raised.
+:class:`CExecutor` runs a :class:`~cosim.plan.Plan` whose phases are nothing but raw
+``fmi2DoStep``/``fmi2GetReal``/``fmi2SetReal`` (and Integer/Boolean gets) calls on
+FMUs loaded through ctypes (what :class:`cosim.slave.FmpySlave` offers in
+:meth:`~cosim.slave.Slave.raw_calls`): :func:`pneusim_run_ticks` makes the same calls
+in the same order with the same arithmetic as :class:`cosim.executor.PythonExecutor`,
+without the 1 µs of Python around each of the 23 calls per step of the pneumatic
+quarter car. A failing call comes back with where it happened, and the error the
+Python executor would have raised is raised.
 
 The C source is compiled on first use with the system's C compiler (``$CC`` or gcc)
 into the cache directory (``$COSIM_CACHE``, else ``<tmp>/cosim-<uid>``), named by the
@@ -16,8 +17,8 @@ writable by nobody else; otherwise it is compiled into a private temporary direc
 Before it runs anything, its structs' sizes and field offsets (``pneusim_layout``) are
 compared with the ctypes mirrors here: a mismatch refuses the C loop with a warning
 naming the field. Without a compiler, with such a mismatch, or with
-``COSIM_FASTLOOP=0``, the Python loop runs: the results are the same to the last bit
-(``tests/test_fastloop.py``), only slower.
+``COSIM_FASTLOOP=0``, the Python executor runs: the results are the same to the last
+bit (``tests/test_fastloop.py``), only slower.
 """
 from __future__ import annotations
 
@@ -33,6 +34,9 @@ from pathlib import Path
 
 import numpy as np
 
+from .executor import PythonExecutor, fail
+from .plan import Get, Loop, Set
+
 SOURCE = Path(__file__).with_name("fastloop.c")
 #: No contraction of a*b + c into one fused multiply-add (gcc's default where the CPU
 #: has one, e.g. aarch64): the times t0 + (m + 1 - p)·delta must round as Python's do.
@@ -42,7 +46,8 @@ _tried = False
 
 
 class _Stepper(ctypes.Structure):
-    _fields_ = [("fn", ctypes.c_void_p), ("c", ctypes.c_void_p), ("period", ctypes.c_longlong)]
+    _fields_ = [("fn", ctypes.c_void_p), ("c", ctypes.c_void_p), ("period", ctypes.c_longlong),
+                ("time", ctypes.c_void_p)]
 
 
 class _Xfer(ctypes.Structure):
@@ -110,14 +115,14 @@ def library():
     finally:
         if private:  # a directory of this process alone: the library is mapped, not needed
             shutil.rmtree(so.parent, ignore_errors=True)
-    # no argtypes: CompiledTicks passes ctypes objects made once (a conversion of ten
+    # no argtypes: CExecutor passes ctypes objects made once (a conversion of ten
     # arguments per base step would cost more than the call)
     lib.pneusim_run_ticks.restype = ctypes.c_int
     lib.pneusim_run_steps.restype = ctypes.c_int
     problem = layout_mismatch(lib)
     if problem is not None:
         warnings.warn(f"cosim.fastloop: {problem}; the C loop is not used (the Python "
-                      "loop runs, with the same results, slower)", RuntimeWarning,
+                      "executor runs, with the same results, slower)", RuntimeWarning,
                       stacklevel=2)
         return None
     _lib = lib
@@ -203,108 +208,127 @@ def _address(fn) -> int | None:
     return ctypes.cast(fn, ctypes.c_void_p).value
 
 
-class CompiledTicks:
-    """The phases of an algorithm in C structures, and the call that runs them.
+class CExecutor(PythonExecutor):
+    """Runs a plan's micro-ticks in C (initialization and the last exchange in Python).
 
-    Build with :meth:`of`, which returns None when some phase is not made only of raw
-    calls the C loop can make.
+    Build with :meth:`of`, which returns None when some call of the plan is not a
+    raw call the C loop can make, or the C loop cannot be had.
     """
 
-    def __init__(self, lib, phases, y):
+    kind = "C"
+
+    @classmethod
+    def of(cls, plan):
+        lib = library()
+        if lib is None:
+            return None
+        phases = [_c_phase(ph) for ph in plan.phases]
+        if any(ph is None for ph in phases):
+            return None
+        return cls(plan, lib, phases)
+
+    def __init__(self, plan, lib, phases):
+        super().__init__(plan)
         self._fn = lib.pneusim_run_ticks
         self._steps_fn = lib.pneusim_run_steps
-        self._y = y
         self._keep = []            # every array whose address the structures hold
-        self._phases = (_Phase * len(phases))()
-        for ph, (steppers, xfers) in zip(self._phases, phases):
+        self._c_phases = (_Phase * len(phases))()
+        for ph, (steppers, xfers, keep) in zip(self._c_phases, phases):
             s_arr = (_Stepper * max(1, len(steppers)))(*steppers)
             x_arr = (_Xfer * max(1, len(xfers)))(*xfers)
-            self._keep += [s_arr, x_arr]
+            self._keep += [s_arr, x_arr, *keep]
             ph.steppers, ph.n_steppers = s_arr, len(steppers)
             ph.xfers, ph.n_xfers = x_arr, len(xfers)
         self._tick = ctypes.c_longlong(0)
         self._end = ctypes.c_longlong(0)
         self._time = ctypes.c_double(0.0)
         self._failure = _Failure()
-        self._args = None   # made at the first run, when cycle, t0 and delta are known
+        self._args = None   # made at the first run, when t0 is known
 
-    @classmethod
-    def of(cls, phases, y):
-        """``phases``: the algorithm's ``[(steppers, program)]``; None if not all raw."""
-        lib = library()
-        if lib is None:
-            return None
-        out, keep = [], []
-        for steppers, program in phases:
-            s_out, x_out = [], []
-            for fn, inst, _check, _slave, period in steppers:
-                addr = _address(fn)
-                if addr is None:
-                    return None
-                s_out.append(_Stepper(addr, inst.value, period))
-            for src, dst, values, fn, args, _check, _what, op in program:
-                addr = _address(fn) if op is None else None
-                if addr is None:
-                    return None
-                c, vr, n, ptr = args
-                if dst is not None and values.dtype != np.intc:
-                    return None            # the C loop copies C ints only
-                idx = []
-                for a in (src, dst):
-                    idx.append(None if a is None else np.ascontiguousarray(a, dtype=np.intp))
-                keep += [a for a in idx if a is not None]
-                x_out.append(_Xfer(addr, c.value, ctypes.cast(vr, ctypes.c_void_p).value,
-                                   n.value, ctypes.cast(ptr, ctypes.c_void_p).value,
-                                   *(None if a is None else a.ctypes.data for a in idx)))
-            out.append((s_out, x_out))
-        compiled = cls(lib, out, y)
-        compiled._keep += keep
-        return compiled
+    def begin(self, t0):
+        super().begin(t0)
+        self._time.value = self.time
 
-    def _constants(self, cycle, t0, delta):
+    def _constants(self):
         """The arguments both C functions share, as ctypes objects made once per run
-        (``cycle``, ``t0``, ``delta`` do not change within one): phases, cycle, y, tick,
-        t0, delta, time, failure, timer."""
-        key = (cycle, t0, delta)
+        (``t0`` does not change within one): phases, cycle, y, tick, t0, delta, time,
+        failure, timer."""
+        key = (self.t0, TIMER)
         if self._args is None or self._args[0] != key:
             timer = None if TIMER is None else ctypes.byref(TIMER)
-            self._args = (key, (ctypes.byref(self._phases), ctypes.c_longlong(cycle),
-                                ctypes.c_void_p(self._y.ctypes.data),
-                                ctypes.byref(self._tick), ctypes.c_double(t0),
-                                ctypes.c_double(delta), ctypes.byref(self._time),
+            plan = self.plan
+            self._args = (key, (ctypes.byref(self._c_phases), ctypes.c_longlong(plan.cycle),
+                                ctypes.c_void_p(plan.y.ctypes.data),
+                                ctypes.byref(self._tick), ctypes.c_double(self.t0),
+                                ctypes.c_double(plan.delta), ctypes.byref(self._time),
                                 ctypes.byref(self._failure), timer))
         return self._args[1]
 
-    def _failed(self, rc):
-        f = self._failure
-        return None if rc == 0 else (f.tick, f.kind, f.index, f.status)
-
-    def run(self, tick, end, cycle, t0, delta):
-        """Run micro-ticks ``tick .. end - 1``; return ``(tick, time, failure)``.
-
-        ``failure`` is None, or ``(tick, kind, index, status)``: kind 1 a step (index
-        into the phase's steppers), 2 a get or set (index into its program).
-        """
+    def run_ticks(self, first, last):
         phases, cyc, y, tick_ref, t0_, delta_, time_ref, failure_ref, timer = \
-            self._constants(cycle, t0, delta)
-        self._tick.value, self._end.value = tick, end
+            self._constants()
+        self._tick.value, self._end.value = first, last
         rc = self._fn(phases, cyc, y, tick_ref, self._end, t0_, delta_, time_ref,
                       failure_ref, timer)
-        return self._tick.value, self._time.value, self._failed(rc)
+        self._returned(rc)
 
-    def run_steps(self, tick, per_step, cycle, t0, delta, rec, times, rows):
-        """Run ``len(times)`` whole base steps from ``tick``, sampling ``y[rec]`` after
-        each into ``times``/``rows`` (C-contiguous float64, rows of ``len(rec)``).
-
-        Returns ``(tick, time, steps done, failure)``; ``failure`` as in :meth:`run`.
-        """
+    def run_steps(self, first, times, rows):
         phases, cyc, y, tick_ref, t0_, delta_, time_ref, failure_ref, timer = \
-            self._constants(cycle, t0, delta)
-        done = ctypes.c_longlong(0)
-        self._tick.value = tick
-        rc = self._steps_fn(phases, cyc, y, tick_ref, ctypes.c_longlong(per_step),
+            self._constants()
+        plan, done = self.plan, ctypes.c_longlong(0)
+        rec = plan.record_idx
+        self._tick.value = first
+        rc = self._steps_fn(phases, cyc, y, tick_ref, ctypes.c_longlong(plan.ticks_per_step),
                             ctypes.c_longlong(len(times)), t0_, delta_, time_ref,
                             failure_ref, timer, ctypes.c_void_p(rec.ctypes.data),
                             ctypes.c_size_t(len(rec)), ctypes.c_void_p(times.ctypes.data),
                             ctypes.c_void_p(rows.ctypes.data), ctypes.byref(done))
-        return self._tick.value, self._time.value, done.value, self._failed(rc)
+        self._returned(rc)
+
+    def _returned(self, rc):
+        """Take the C loop's tick and time; raise what the Python executor would have
+        raised for the call that failed, if one did."""
+        self.tick = self._tick.value
+        if rc == 0:
+            self.time = self._time.value
+            return
+        f = self._failure
+        self.time = self.t0 + (f.tick + 1) * self.plan.delta
+        phase = self.plan.phases[f.tick % self.plan.cycle]
+        if f.kind == 1:
+            step = phase.steps[f.index]
+            p, delta = step.period, self.plan.delta
+            fail(step, f.status, self.t0 + (f.tick + 1 - p) * delta, p * delta)
+        fail(phase.calls[f.index], f.status)
+
+
+def _c_phase(phase):
+    """``(steppers, xfers, arrays to keep)`` of a phase for the C loop; None if some
+    call of it is not a raw ctypes call the C loop makes."""
+    steppers, xfers, keep = [], [], []
+    for s in phase.steps:
+        addr = None if s.raw is None else _address(s.raw.do_step)
+        if addr is None:
+            return None
+        steppers.append(_Stepper(addr, s.raw.instance.value, s.period,
+                                 ctypes.addressof(s.raw.time)))
+    for c in phase.calls:
+        if isinstance(c, Loop) or c.raw is None:
+            return None
+        b = c.batch
+        if isinstance(c, Get):
+            addr, src, dst = _address(c.raw.get[b.type]), None, c.dst
+            if dst is not None and b.values.dtype != np.intc:
+                return None            # the C loop copies C ints only
+        elif isinstance(c, Set) and c.conversion is None:
+            addr, src, dst = _address(c.raw.set[b.type]), c.src, None
+        else:
+            return None
+        if addr is None:
+            return None
+        idx = [None if a is None else np.ascontiguousarray(a, dtype=np.intp) for a in (src, dst)]
+        keep += [a for a in idx if a is not None]
+        xfers.append(_Xfer(addr, c.raw.instance.value, b.vrs.ctypes.data, len(b),
+                           b.values.ctypes.data,
+                           *(None if a is None else a.ctypes.data for a in idx)))
+    return steppers, xfers, keep

@@ -11,10 +11,12 @@ from __future__ import annotations
 
 import ast
 import ctypes
+import math
 import re
 import shutil
-from abc import ABC, abstractmethod
+from abc import abstractmethod
 from collections import deque
+from typing import Callable, Mapping, NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -56,14 +58,20 @@ def _reason(message: str, name: str = "") -> str:
 #: NumPy dtype holding each FMI type's values in a batch (fmi2Boolean is a C int)
 DTYPES = {"Real": np.float64, "Integer": np.int32, "Enumeration": np.int32,
           "Boolean": np.int32}
+_CTYPES = {"Real": ctypes.c_double, "Integer": ctypes.c_int, "Enumeration": ctypes.c_int,
+           "Boolean": ctypes.c_int}
 
 
 class Batch:
     """A fixed list of value references of one FMI type and a preallocated value array.
 
     ``values`` may be a view into a larger array owned by the caller (``out=``), so a
-    get writes straight into the master's buffer without a copy.
+    get writes straight into the master's buffer without a copy. ``c_args`` are the
+    three last arguments of ``fmi2Get<type>``/``fmi2Set<type>(c, vr, nvr, value)`` as
+    ctypes objects pointing at ``vrs`` and ``values``, made once.
     """
+
+    __slots__ = ("type", "vrs", "values", "c_args")
 
     def __init__(self, type_: str, vrs, out: np.ndarray | None = None):
         self.type = type_
@@ -74,69 +82,131 @@ class Batch:
         if out.dtype != dtype or not out.flags.c_contiguous or len(out) != len(self.vrs):
             raise ValueError("batch buffer must be a contiguous array of the batch's dtype")
         self.values = out
-        self.handle = None  # the host's cached form (ctypes pointers for FmpySlave)
-        #: ``(get_fn, set_fn, args)`` where ``fn(*args)`` is the host's raw call,
-        #: returning an FMI status; the algorithm calls it directly, and
-        #: ``self.check(status, what)`` on a status above warning. None: use get/set.
-        self.raw = None
-        self.check = None
+        self.c_args = (self.vrs.ctypes.data_as(ctypes.POINTER(ctypes.c_uint)),
+                       ctypes.c_size_t(len(self.vrs)),
+                       out.ctypes.data_as(ctypes.POINTER(_CTYPES[type_])))
 
     def __len__(self) -> int:
         return len(self.vrs)
 
 
-class Slave(ABC):
-    """One FMU instance. Every method raises :class:`SimulationError` on error/discard."""
+class RawCalls(NamedTuple):
+    """A slave's C entry points, for the executors' fast path (:meth:`Slave.raw_calls`).
 
+    The executors call them directly, without a Python method around each call:
+    ``do_step(instance, c_double(t), c_double(h), 1)`` and ``get[type](instance,
+    *batch.c_args)`` / ``set[type](...)``, each returning the FMI status as an int.
+    The C executor (:mod:`cosim.fastloop`) calls them from C when they are ctypes
+    function objects; any other callable of the same signature is called from Python.
+    """
+
+    #: the ``fmi2Component``, as a ``ctypes.c_void_p``
+    instance: ctypes.c_void_p
+    #: ``fmi2DoStep(c, currentCommunicationPoint, communicationStepSize,
+    #: noSetFMUStatePriorToCurrentPoint)``
+    do_step: Callable
+    #: FMI type -> ``fmi2Get<type>(c, vr, nvr, value)`` (Enumeration: fmi2GetInteger)
+    get: Mapping[str, Callable]
+    #: FMI type -> ``fmi2Set<type>(c, vr, nvr, value)``
+    set: Mapping[str, Callable]
+    #: the slave's time (:attr:`Slave.time`): whoever makes a step through ``do_step``
+    #: writes the communication point it reached here after the call succeeded
+    time: ctypes.c_double
+    #: ``check(status, what)``: for a status above fmi2Warning of the call named
+    #: ``what`` (``"fmi2GetReal"``), raise the error :meth:`Slave.get` would raise
+    check: Callable[[int, str], None]
+    #: ``check_step(status, t, h)``: the same for ``do_step`` from ``t`` by ``h``
+    check_step: Callable[[int, float, float], None]
+
+
+@runtime_checkable
+class Slave(Protocol):
+    """One FMI 2.0 co-simulation instance: what the master uses of a slave, and all.
+
+    The algorithm and its executors use a slave only through these members, so an
+    FMU in another process or on another machine takes the place of
+    :class:`FmpySlave` by implementing them. The methods mirror FMI 2.0 (named in
+    each docstring) and follow its state machine: ``instantiate``, then
+    ``setup_experiment``, values set, ``enter_initialization_mode``, values exchanged,
+    ``exit_initialization_mode``, then ``do_step`` with gets and sets between steps,
+    ``terminate``; ``free`` ends it.
+
+    Errors: every FMI call that returns fmi2Error, fmi2Discard or fmi2Fatal raises
+    :class:`~cosim.errors.SimulationError` with one line naming the component, the
+    FMI call, the slave's time and the FMU's own reason (its last logged message).
+    After fmi2Fatal no FMI function of the instance is called again (FMI 2.0 §2.1.3):
+    later calls raise, and ``free`` releases only what this side holds. fmi2Warning is
+    not an error. Calls out of the state machine's order are the caller's bug; what
+    they do is up to the FMU.
+    """
+
+    #: the component (instance) name, used in every error message
     name: str
 
+    @property
     @abstractmethod
-    def instantiate(self) -> None: ...
+    def time(self) -> float | None:
+        """The slave's current communication point, s: the start time after
+        ``setup_experiment``, then ``t + h`` after each successful ``do_step(t, h)``
+        (or what an executor wrote into :attr:`RawCalls.time`); None before the
+        first ``setup_experiment``. Read only: the slave keeps it."""
+
+    @abstractmethod
+    def instantiate(self) -> None:
+        """``fmi2Instantiate`` (co-simulation, logging on). Raises SimulationError."""
 
     @abstractmethod
     def setup_experiment(self, start: float, stop: float | None = None,
-                         tolerance: float | None = None) -> None: ...
+                         tolerance: float | None = None) -> None:
+        """``fmi2SetupExperiment(tolerance, start, stop)``; the slave's time becomes
+        ``start``. Some exporters reset parameters here: set values after it."""
 
     @abstractmethod
-    def enter_initialization_mode(self) -> None: ...
+    def enter_initialization_mode(self) -> None:
+        """``fmi2EnterInitializationMode``."""
 
     @abstractmethod
-    def exit_initialization_mode(self) -> None: ...
+    def exit_initialization_mode(self) -> None:
+        """``fmi2ExitInitializationMode``."""
 
     @abstractmethod
     def batch(self, type_: str, vrs, out: np.ndarray | None = None) -> Batch:
-        """A batch for ``vrs`` of FMI type ``type_``, prepared for fast get/set."""
+        """A :class:`Batch` of value references ``vrs`` of FMI type ``type_`` (Real,
+        Integer, Enumeration, Boolean), its values in ``out`` if given; made once, then
+        passed to :meth:`get`/:meth:`set` at every exchange. Raises ValueError for an
+        ``out`` that does not fit."""
 
     @abstractmethod
     def get(self, batch: Batch) -> None:
-        """Read the batch's variables into ``batch.values``."""
+        """``fmi2Get<type>``: read the batch's variables into ``batch.values``."""
 
     @abstractmethod
     def set(self, batch: Batch) -> None:
-        """Write ``batch.values`` to the batch's variables."""
+        """``fmi2Set<type>``: write ``batch.values`` to the batch's variables."""
 
     @abstractmethod
-    def set_string(self, vrs, values) -> None: ...
+    def set_string(self, vrs, values) -> None:
+        """``fmi2SetString`` of value references ``vrs`` to the str ``values``."""
 
     @abstractmethod
     def do_step(self, t: float, h: float) -> None:
-        """``fmi2DoStep(t, h)``: advance from communication point ``t`` by ``h`` (s)."""
+        """``fmi2DoStep(t, h, noSetFMUStatePriorToCurrentPoint=fmi2True)``: advance
+        from communication point ``t`` by ``h`` (s). The error names ``h`` and ``t``."""
 
     @abstractmethod
-    def get_state(self) -> object: ...
-
-    @abstractmethod
-    def set_state(self, state: object) -> None: ...
-
-    @abstractmethod
-    def free_state(self, state: object) -> None: ...
-
-    @abstractmethod
-    def terminate(self) -> None: ...
+    def terminate(self) -> None:
+        """``fmi2Terminate`` (not called after fmi2Fatal)."""
 
     @abstractmethod
     def free(self) -> None:
-        """Free the instance and every resource it holds; safe to call twice."""
+        """``fmi2FreeInstance`` and every resource the slave holds (library, extracted
+        files); never raises for a fatal instance; safe to call twice."""
+
+    @abstractmethod
+    def raw_calls(self) -> RawCalls | None:
+        """The C entry points for the fast path, valid from ``instantiate`` to
+        ``free``; None if there are none (the executors then call :meth:`get`,
+        :meth:`set` and :meth:`do_step`, as they do for every call when it is None)."""
 
 
 _double = ctypes.c_double
@@ -170,7 +240,8 @@ class FmpySlave(Slave):
     fmpy's ``getReal``/``setReal`` build ctypes arrays and lists on every call; here
     each batch keeps its ctypes pointers, and the raw ``fmi2GetReal``/``fmi2SetReal``/
     ``fmi2DoStep`` entry points are called directly with their status checked here,
-    so that a failure names the component and the time.
+    so that a failure names the component and the time. The same entry points are
+    offered to the executors (:meth:`raw_calls`).
 
     Parameters
     ----------
@@ -188,7 +259,9 @@ class FmpySlave(Slave):
 
         self.name = name
         self.md = md
-        self.time = None  # the last communication point, for error messages
+        #: the slave's time (see :attr:`Slave.time`), NaN for None; the executors
+        #: write it through :meth:`raw_calls` (from C, too)
+        self._time = ctypes.c_double(math.nan)
         self._own_dir = unzip_dir is None
         try:
             self._dir = fmpy.extract(str(md.path)) if unzip_dir is None else unzip_dir
@@ -204,6 +277,7 @@ class FmpySlave(Slave):
                      "Enumeration": fn["fmi2SetInteger"], "Boolean": fn["fmi2SetBoolean"]}
         self._do_step = fn["fmi2DoStep"]
         self._c = None  # the instance as a ctypes.c_void_p, for the raw entry points
+        self._raw = None
         self._instantiated = False
         self._freed = False
         self._fatal = False
@@ -224,20 +298,34 @@ class FmpySlave(Slave):
         cb.freeMemory = defaultCallbacks.freeMemory
         return cb
 
+    @property
+    def time(self) -> float | None:
+        t = self._time.value
+        return None if math.isnan(t) else t
+
     # -- status ----------------------------------------------------------------------
-    def _check(self, status: int, what: str) -> None:
+    def _check(self, status: int, what: str, t: float | None = None) -> None:
+        """Raise for a status above fmi2Warning of the call ``what`` (at the slave's
+        time, or at ``t``)."""
         if status > WARNING:
             # FMI 2.0 §2.1.3: after fmi2Fatal no function of the instance may be called
             self._fatal = self._fatal or status == FATAL
-            at = "" if self.time is None else f" at t = {self.time:.9g} s"
+            t = self.time if t is None else t
+            at = "" if t is None else f" at t = {t:.9g} s"
             reason = f": {_reason(self._messages[-1], self.name)}" if self._messages else ""
             raise SimulationError(f"component {self.name!r}: {what} returned "
                                   f"{_STATUS[status] if status < 6 else status}{at}{reason}")
+
+    def _check_step(self, status: int, t: float, h: float) -> None:
+        self._check(status, f"fmi2DoStep(h = {h:.9g} s)", t)
 
     def _call(self, what: str, fn, *args) -> None:
         """Call an fmpy wrapper that raises on error, and turn that into our error."""
         from fmpy.fmi1 import FMICallException
 
+        if self._fatal:
+            raise SimulationError(f"component {self.name!r}: {what} not called: the "
+                                  "instance returned fmi2Fatal before")
         try:
             status = fn(*args)
         except FMICallException as exc:
@@ -255,14 +343,12 @@ class FmpySlave(Slave):
                                   f"({exc}){reason}") from None
         self._c = ctypes.c_void_p(self._fmu.component)
         self._instantiated = True
-        #: ``(fn, instance, check)``: ``fn(instance, c_double(t), c_double(h), 1)`` is
-        #: the raw fmi2DoStep (the master sets :attr:`time` first), ``check(status, h)``
-        #: raises on a status above warning, as :meth:`do_step` does
-        self.raw_step = (self._do_step, self._c, self._check_step)
+        self._raw = RawCalls(self._c, self._do_step, self._get, self._set, self._time,
+                             self._check, self._check_step)
 
     def setup_experiment(self, start, stop=None, tolerance=None) -> None:
-        self.time = start
         self._call("fmi2SetupExperiment", self._fmu.setupExperiment, tolerance, start, stop)
+        self._time.value = start
 
     def enter_initialization_mode(self) -> None:
         self._call("fmi2EnterInitializationMode", self._fmu.enterInitializationMode)
@@ -278,6 +364,7 @@ class FmpySlave(Slave):
         if self._freed:
             return
         self._freed = True
+        self._raw = None
         try:
             if self._instantiated and not self._fatal:
                 self._fmu.fmi2FreeInstance(self._c)
@@ -289,26 +376,20 @@ class FmpySlave(Slave):
         if self._own_dir and getattr(self, "_dir", None):
             shutil.rmtree(self._dir, ignore_errors=True)
 
+    def raw_calls(self) -> RawCalls | None:
+        return None if self._fatal else self._raw
+
     # -- values ----------------------------------------------------------------------
     def batch(self, type_, vrs, out=None) -> Batch:
-        b = Batch(type_, vrs, out)
-        ctype = ctypes.c_double if type_ == "Real" else ctypes.c_int
-        b.handle = (b.vrs.ctypes.data_as(ctypes.POINTER(ctypes.c_uint)),
-                    ctypes.c_size_t(len(b.vrs)), b.values.ctypes.data_as(ctypes.POINTER(ctype)))
-        if self._c is not None:  # the raw entry points need the instance
-            b.raw = (self._get[type_], self._set[type_], (self._c,) + b.handle)
-            b.check = self._check
-        return b
+        return Batch(type_, vrs, out)
 
     def get(self, batch: Batch) -> None:
-        vr, n, values = batch.handle
-        status = self._get[batch.type](self._c, vr, n, values)
+        status = self._get[batch.type](self._c, *batch.c_args)
         if status > WARNING:
             self._check(status, f"fmi2Get{batch.type}")
 
     def set(self, batch: Batch) -> None:
-        vr, n, values = batch.handle
-        status = self._set[batch.type](self._c, vr, n, values)
+        status = self._set[batch.type](self._c, *batch.c_args)
         if status > WARNING:
             self._check(status, f"fmi2Set{batch.type}")
 
@@ -316,25 +397,7 @@ class FmpySlave(Slave):
         self._call("fmi2SetString", self._fmu.setString, list(vrs), list(values))
 
     def do_step(self, t: float, h: float) -> None:
-        self.time = t
         status = self._do_step(self._c, _double(t), _double(h), 1)
         if status > WARNING:
-            self._check_step(status, h)
-
-    def _check_step(self, status: int, h: float) -> None:
-        self._check(status, f"fmi2DoStep(h = {h:.9g} s)")
-
-    # -- state -----------------------------------------------------------------------
-    def get_state(self):
-        if not self.md.can_get_and_set_state:
-            raise SimulationError(f"component {self.name!r}: FMU cannot get/set its state")
-        try:
-            return self._fmu.getFMUstate()
-        except Exception as exc:
-            raise SimulationError(f"component {self.name!r}: fmi2GetFMUstate failed ({exc})") from None
-
-    def set_state(self, state) -> None:
-        self._call("fmi2SetFMUstate", self._fmu.setFMUstate, state)
-
-    def free_state(self, state) -> None:
-        self._call("fmi2FreeFMUstate", self._fmu.freeFMUstate, state)
+            self._check_step(status, t, h)
+        self._time.value = t + h

@@ -16,7 +16,7 @@ def _watch():
 
     def initialize(self, *args, **kwargs):
         original(self, *args, **kwargs)
-        seen.append(self.compiled is not None)
+        seen.append(self.executor.kind == "C")
     algorithm.FixedStepAlgorithm.initialize = initialize
     return seen
 
@@ -25,15 +25,18 @@ def _columns(res):
     return {n: [float(x) for x in res.data[n]] for n in res.data.dtype.names}
 
 
-def example(ssd, stop, algorithm="gauss-seidel"):
-    """An example system: its recorded columns and whether the C loop ran it."""
+def examples(runs, algorithm="gauss-seidel"):
+    """Example systems, ``[(ssd, stop)]``, in one process: the recorded columns of
+    each, and whether the C loop ran every one of them."""
     import cosim
 
-    seen = _watch()
+    seen, columns = _watch(), {}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        res = cosim.simulate(ssd, stop=stop, algorithm=algorithm)
-    return {"compiled": seen == [True], "columns": _columns(res)}
+        for ssd, stop in runs:
+            columns[Path(ssd).stem] = _columns(cosim.simulate(ssd, stop=stop,
+                                                              algorithm=algorithm))
+    return {"compiled": seen == [True] * len(runs), "columns": columns}
 
 
 def blocks(fmu, algorithm="gauss-seidel", stop=0.013, step=0.001, fail_at=None,

@@ -52,16 +52,25 @@ def test_multi_rate_blocks_give_the_python_loops_numbers_bit_for_bit(block, algo
     assert c["columns"] == py["columns"]
 
 
-@pytest.mark.parametrize("name,stop", [("quarter_car_pneumatic", 1.5), ("half_car_lqr", 3.0)])
-def test_example_systems_give_the_python_loops_numbers_bit_for_bit(tmp_path, fmu_dir, name,
-                                                                   stop):
-    text = (ROOT / "examples" / f"{name}.ssd").read_text()
-    ssd = tmp_path / f"{name}.ssd"
-    ssd.write_text(text.replace("../build/fmus/", f"{fmu_dir.as_posix()}/"))
-    c, py = both("tests.fastloop_tasks:example", str(ssd), stop)
-    moving = [n for n, v in c["columns"].items() if max(v) != min(v)]
-    assert len(moving) > 10
-    assert c["columns"] == py["columns"]
+#: every example of our FMUs, over a window where its inputs act (the bump at 0.5 s;
+#: the half car's manoeuvre)
+EXAMPLES = {"quarter_car_passive": 1.0, "quarter_car_lqr": 1.0, "quarter_car_pneumatic": 1.5,
+            "half_car_passive": 3.0, "half_car_lqr": 3.0, "half_car_pneumatic": 3.0}
+
+
+def test_example_systems_give_the_python_loops_numbers_bit_for_bit(tmp_path, fmu_dir):
+    runs = []
+    for name, stop in EXAMPLES.items():
+        text = (ROOT / "examples" / f"{name}.ssd").read_text()
+        ssd = tmp_path / f"{name}.ssd"
+        ssd.write_text(text.replace("../build/fmus/", f"{fmu_dir.as_posix()}/"))
+        runs.append((str(ssd), stop))
+    c, py = both("tests.fastloop_tasks:examples", runs)
+    assert sorted(c["columns"]) == sorted(EXAMPLES)
+    for name, columns in c["columns"].items():
+        moving = [n for n, v in columns.items() if max(v) != min(v)]
+        assert len(moving) > 5, name
+        assert columns == py["columns"][name], name
 
 
 def test_a_failing_step_gives_the_same_error_and_rows(block, tmp_path):
@@ -118,29 +127,31 @@ def test_a_cache_others_can_write_to_is_not_loaded_from(tmp_path):
     assert elsewhere is not None and not elsewhere.startswith(str(cache))
 
 
-class _Short(ctypes.Structure):  # a stepper mirror that lacks a field
-    _fields_ = [("fn", ctypes.c_void_p), ("c", ctypes.c_void_p)]
-
-
 def test_the_c_structs_match_their_ctypes_mirrors_and_a_difference_is_named():
     lib = fastloop.library()
     assert lib is not None
     assert fastloop.layout_mismatch(lib) is None
 
-    class Swapped(ctypes.Structure):  # the same fields, two of them in another order
-        _fields_ = [("fn", ctypes.c_void_p), ("period", ctypes.c_longlong),
-                    ("c", ctypes.c_void_p)]
+    class Old(ctypes.Structure):  # the stepper before it had the slave's time
+        _fields_ = [("fn", ctypes.c_void_p), ("c", ctypes.c_void_p), ("period", ctypes.c_longlong)]
 
-    assert fastloop.layout_mismatch(lib, {**fastloop.MIRRORS, "Stepper": _Short}) == (
-        "fastloop.c has Stepper.period, its ctypes mirror in cosim/fastloop.py has not")
+    class Swapped(ctypes.Structure):  # the same fields, two of them in another order
+        _fields_ = [("fn", ctypes.c_void_p), ("c", ctypes.c_void_p), ("time", ctypes.c_void_p),
+                    ("period", ctypes.c_longlong)]
+
+    assert fastloop.layout_mismatch(lib, {**fastloop.MIRRORS, "Stepper": Old}) == (
+        "fastloop.c has Stepper.time, its ctypes mirror in cosim/fastloop.py has not")
     assert fastloop.layout_mismatch(lib, {**fastloop.MIRRORS, "Stepper": Swapped}) == (
-        "the offset of Stepper.c is 8 in fastloop.c but 16 in its ctypes mirror "
+        "the offset of Stepper.period is 16 in fastloop.c but 24 in its ctypes mirror "
         "in cosim/fastloop.py")
 
 
 def test_a_layout_mismatch_refuses_the_c_loop_with_a_warning(monkeypatch):
-    monkeypatch.setattr(fastloop, "MIRRORS", {**fastloop.MIRRORS, "Stepper": _Short})
+    class Old(ctypes.Structure):
+        _fields_ = [("fn", ctypes.c_void_p), ("c", ctypes.c_void_p), ("period", ctypes.c_longlong)]
+
+    monkeypatch.setattr(fastloop, "MIRRORS", {**fastloop.MIRRORS, "Stepper": Old})
     monkeypatch.setattr(fastloop, "_tried", False)
     monkeypatch.setattr(fastloop, "_lib", None)
-    with pytest.warns(RuntimeWarning, match=r"has Stepper.period, .* the C loop is not used"):
+    with pytest.warns(RuntimeWarning, match=r"has Stepper.time, .* the C loop is not used"):
         assert fastloop.library() is None

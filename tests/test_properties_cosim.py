@@ -28,10 +28,12 @@ from hypothesis import strategies as st
 from lxml import etree
 
 from cosim import inspect, ssp, sspwrite, units
-from cosim.algorithm import FixedStepAlgorithm, _periods, shortened_last_step
+from cosim.algorithm import FixedStepAlgorithm, shortened_last_step
 from cosim.cli import _param
 from cosim.errors import CosimError, IncompatibleConnectionError, SystemDescriptionError
 from cosim.modeldesc import ModelDescription, Variable
+from cosim.plan import periods
+from cosim.slave import Batch, Slave
 from cosim.system import Connection, System, Unit, split_name
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -480,16 +482,31 @@ class _Model:
         return []
 
 
-class _Slave:
-    """Records every ``do_step(t, h)``; the rest of the FMI calls do nothing."""
+class _Slave(Slave):
+    """Records every ``do_step(t, h)``; the rest of the FMI calls do nothing. It has
+    no raw calls, so the executor steps it through :meth:`do_step`."""
+
+    name = "stand-in"
 
     def __init__(self):
         self.steps = []
+        self._time = None
+
+    @property
+    def time(self):
+        return self._time
 
     def do_step(self, t, h):
         self.steps.append((t, h))
+        self._time = t + h
 
-    def setup_experiment(self, start, stop):
+    def setup_experiment(self, start, stop=None, tolerance=None):
+        self._time = start
+
+    def batch(self, type_, vrs, out=None):
+        return Batch(type_, vrs, out)
+
+    def instantiate(self):
         pass
 
     def enter_initialization_mode(self):
@@ -498,8 +515,23 @@ class _Slave:
     def exit_initialization_mode(self):
         pass
 
+    def get(self, batch):
+        pass
+
+    def set(self, batch):
+        pass
+
+    def set_string(self, vrs, values):
+        pass
+
     def terminate(self):
         pass
+
+    def free(self):
+        pass
+
+    def raw_calls(self):
+        return None
 
 
 RATES = st.sampled_from([Fraction(1), Fraction(1, 2), Fraction(1, 3), Fraction(1, 4),
@@ -585,7 +617,7 @@ def test_every_component_steps_on_start_plus_k_steps_and_ends_exactly_at_the_sto
                                  st.integers(1, 12).map(lambda n: Fraction(1, n))),
                        min_size=1))
 def test_micro_ticks_are_the_least_common_grid_of_the_rates(rates):
-    ticks_per_step, period = _periods(rates)
+    ticks_per_step, period = periods(rates)
     # every component's step is a whole number of micro-ticks: rate * H = period * H / L
     assert all(Fraction(period[c], ticks_per_step) == r for c, r in rates.items())
     # and the grid is the coarsest that does it: L is the lcm of the denominators
@@ -599,7 +631,7 @@ def test_a_rate_neither_n_nor_1_over_n_is_refused(num, den):
     rate = Fraction(num, den)
     assume(rate.numerator != 1 and rate.denominator != 1)
     with pytest.raises(SystemDescriptionError, match="n or 1/n"):
-        _periods({"x": Fraction(1), "y": rate})
+        periods({"x": Fraction(1), "y": rate})
 
 
 # -- 4. names: component.variable splits at the first dot ------------------------------
