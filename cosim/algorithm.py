@@ -24,6 +24,10 @@ to the stop time), initialization, and what happens on a failure (the samples ma
 are kept, the error goes on). It uses the slaves only through
 :class:`cosim.slave.Slave`, and never knows who records: it exposes :attr:`columns`
 and :meth:`sample`.
+
+A run can be repeated with the same slaves: :meth:`FixedStepAlgorithm.reset` resets
+every one (fmi2Reset), then :meth:`~FixedStepAlgorithm.initialize` starts the next run,
+which equals the first to the last bit.
 """
 from __future__ import annotations
 
@@ -87,7 +91,8 @@ class FixedStepAlgorithm:
     def initialize(self, start, stop, parameters=None):
         """Set parameters, enter initialization, propagate in dependency order, exit it.
 
-        ``parameters`` maps component -> {variable: typed value}.
+        ``parameters`` maps component -> {variable: typed value}. Called again after
+        :meth:`reset`, it starts the same run again.
         """
         if not stop > start:
             raise SystemDescriptionError(f"stop time {stop!r}: must be after the start time {start!r}")
@@ -96,6 +101,7 @@ class FixedStepAlgorithm:
         self._delta = plan.delta
         self._ticks = _whole_ticks(self.start, self.stop, self._delta)
         self._tick = 0
+        plan.y[:] = 0.0  # an earlier run's values would seed an algebraic loop otherwise
         ex.begin(self.start)
         for name, slave in self.slaves.items():
             self._set_parameters(name, slave, (parameters or {}).get(name, {}))
@@ -111,6 +117,13 @@ class FixedStepAlgorithm:
             self._refuse_non_finite_inputs(f"; then {exc}")
             raise
         self._refuse_non_finite_inputs()
+        self.done = False
+
+    def reset(self):
+        """``fmi2Reset`` every slave, so that :meth:`initialize` can start a new run
+        with them: the same parameters give the same results to the last bit."""
+        for slave in self.slaves.values():
+            slave.reset()
         self.done = False
 
     def _refuse_non_finite_inputs(self, then=""):

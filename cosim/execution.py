@@ -1,8 +1,10 @@
 """The clock loop (libcosim's ``execution``): an algorithm, a clock, observers.
 
 The execution initializes the algorithm, samples it at every communication point for
-its observers, and always terminates and frees the slaves, also when a step fails; the
-observers are told how the run ended before the error goes on to the caller.
+its observers, terminates the slaves and frees them, also when a step fails; the
+observers are told how the run ended before the error goes on to the caller. With
+``free_slaves=False`` the slaves are left to the caller, to be reset
+(:meth:`cosim.algorithm.FixedStepAlgorithm.reset`) and run again, or freed.
 """
 from __future__ import annotations
 
@@ -20,16 +22,19 @@ class Execution:
     observers : list of cosim.observers.Observer
     meta : dict
         Provenance handed to the observers (the CSV sidecar writes it).
+    free_slaves : bool
+        Free every slave when the run ends (else the caller owns them).
     """
 
     #: communication points per call of the algorithm's advance() (and per block of
     #: samples the observers see at once)
     BLOCK = 256
 
-    def __init__(self, algorithm, observers=(), meta=None):
+    def __init__(self, algorithm, observers=(), meta=None, *, free_slaves=True):
         self.algorithm = algorithm
         self.observers = list(observers)
         self.meta = dict(meta or {})
+        self.free_slaves = free_slaves
 
     def run(self, start: float, stop: float, parameters=None) -> None:
         alg = self.algorithm
@@ -80,7 +85,7 @@ class Execution:
                 obs.finish(error)
             except Exception as exc:  # keep freeing the rest
                 problems.append(exc)
-        for slave in self.algorithm.slaves.values():
+        for slave in self.algorithm.slaves.values() if self.free_slaves else ():
             try:
                 slave.free()
             except Exception as exc:

@@ -129,7 +129,8 @@ class Slave(Protocol):
     each docstring) and follow its state machine: ``instantiate``, then
     ``setup_experiment``, values set, ``enter_initialization_mode``, values exchanged,
     ``exit_initialization_mode``, then ``do_step`` with gets and sets between steps,
-    ``terminate``; ``free`` ends it.
+    ``terminate``; ``reset`` brings a slave from any state but fatal back to just
+    instantiated (a new run with the same instance); ``free`` ends it.
 
     Errors: every FMI call that returns fmi2Error, fmi2Discard or fmi2Fatal raises
     :class:`~cosim.errors.SimulationError` with one line naming the component, the
@@ -149,7 +150,7 @@ class Slave(Protocol):
         """The slave's current communication point, s: the start time after
         ``setup_experiment``, then ``t + h`` after each successful ``do_step(t, h)``
         (or what an executor wrote into :attr:`RawCalls.time`); None before the
-        first ``setup_experiment``. Read only: the slave keeps it."""
+        first ``setup_experiment`` and after ``reset``. Read only: the slave keeps it."""
 
     @abstractmethod
     def instantiate(self) -> None:
@@ -192,6 +193,13 @@ class Slave(Protocol):
     def do_step(self, t: float, h: float) -> None:
         """``fmi2DoStep(t, h, noSetFMUStatePriorToCurrentPoint=fmi2True)``: advance
         from communication point ``t`` by ``h`` (s). The error names ``h`` and ``t``."""
+
+    @abstractmethod
+    def reset(self) -> None:
+        """``fmi2Reset``: back to the state right after ``instantiate``, every variable
+        at its start value, the time None; the instance, its batches and raw calls stay
+        valid. A run after it equals a run of a new instance. Raises SimulationError,
+        also for an instance that returned fmi2Fatal (it cannot be reset)."""
 
     @abstractmethod
     def terminate(self) -> None:
@@ -355,6 +363,11 @@ class FmpySlave(Slave):
 
     def exit_initialization_mode(self) -> None:
         self._call("fmi2ExitInitializationMode", self._fmu.exitInitializationMode)
+
+    def reset(self) -> None:
+        self._call("fmi2Reset", self._fmu.reset)
+        self._time.value = math.nan
+        self._messages.clear()
 
     def terminate(self) -> None:
         if not self._fatal:

@@ -115,3 +115,45 @@ def example(ssd, stop, step, params=None, record=None):
 def example_steps(ssd, stop, steps, params=None, record=None):
     """:func:`example` at several steps in one process (the same FMUs, freshly loaded)."""
     return [example(ssd, stop, h, params, record) for h in steps]
+
+
+def rerun(ssd, stop, overrides):
+    """Runs of one system with the same instantiated slaves, each after a reset:
+    with ``overrides``, without, with them again; then the same two as fresh runs
+    of :func:`cosim.simulate`. Returns each run's bytes (``data.tobytes()``: bit for
+    bit, NaN included), the columns, and which executor ran."""
+    import copy
+
+    from cosim import inspect
+    from cosim.algorithm import FixedStepAlgorithm
+    from cosim.api import _apply_params, _Slaves
+    from cosim.execution import Execution
+    from cosim.observers import MemoryRecorder
+
+    base = cosim.load(ssd)
+    inspect.resolve(base).raise_if_errors()
+    varied = copy.deepcopy(base)
+    _apply_params(varied, overrides)
+    report = inspect.resolve(varied)
+    models = report.models
+
+    def parameters(system):
+        return {name: dict(c.parameters) for name, c in system.components.items()}
+
+    warm = []
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        with _Slaves(varied, models) as slaves:
+            alg = FixedStepAlgorithm(slaves, models, report.connections, base.step,
+                                     rates={n: c.rate for n, c in base.components.items()})
+            for k, system in enumerate((varied, base, varied)):
+                if k:
+                    alg.reset()
+                memory = MemoryRecorder()
+                Execution(alg, [memory], free_slaves=False).run(base.start_time, stop,
+                                                               parameters(system))
+                warm.append(memory.data.tobytes())
+        fresh = [cosim.simulate(ssd, stop=stop, params=p) for p in (overrides, None)]
+    return {"warm": warm, "fresh": [r.data.tobytes() for r in fresh],
+            "columns": fresh[0].columns, "executor": alg.executor.kind,
+            "rows": len(fresh[0].data)}

@@ -194,3 +194,50 @@ def test_the_memory_recorder_keeps_blocks_and_samples_whatever_its_first_capacit
         data = rec.data
         assert list(data["time"]) == [0.0, *t, 4.0]
         assert list(data["a"]) == [1.0, *t, 9.0] and list(data["b"]) == [2.0, *(-t), 9.0]
+
+
+@pytest.fixture(scope="module")
+def our_fmus(tmp_path_factory):
+    from tests import fmu_tasks
+
+    return fmu_tasks.build_once(tmp_path_factory.getbasetemp())
+
+
+@pytest.mark.parametrize("fastloop", ["1", "0"])
+def test_a_reset_runs_the_same_slaves_again_as_new_instances_would(our_fmus, tmp_path,
+                                                                    fastloop):
+    # our FMUs (seven units, states in the reservoir and actuator): a run with other
+    # parameters, then a reset and a run with the system's own, then the first again;
+    # each must equal, bit for bit, a run of newly instantiated slaves
+    from tests.fresh import ROOT
+
+    fmus = our_fmus
+    text = (ROOT / "examples" / "quarter_car_pneumatic.ssd").read_text()
+    ssd = tmp_path / "quarter_car_pneumatic.ssd"
+    ssd.write_text(text.replace("../build/fmus/", f"{fmus.as_posix()}/"))
+    other = {"road.amplitude": 0.08, "road.t0": 0.1, "car.Ms": 300.0, "road.kind": "step"}
+    r = run_fresh("tests.cosim_tasks:rerun", str(ssd), 0.4, other,
+                  env={"COSIM_FASTLOOP": fastloop})
+    assert r["executor"] == ("C" if fastloop == "1" else "Python")
+    assert r["rows"] == 401 and "actuator.p" in r["columns"]
+    fresh_other, fresh_own = r["fresh"]
+    assert fresh_other != fresh_own                       # the overrides change the run
+    assert r["warm"] == [fresh_other, fresh_own, fresh_other]
+
+
+def test_a_reset_starts_an_algebraic_loop_from_where_a_first_run_does(fmu, tmp_path):
+    # the loop's first sweep reads its outputs' slots: a run after a reset must find
+    # them as a first run does, not at the last run's fixed point (the last bits of
+    # the converged values would differ)
+    import cosim
+
+    s = cosim.System("loop")
+    s.step, s.stop_time = 0.005, 0.02
+    s.add_component("g1", fmu, parameters={"a": 0.5, "b": 1.0})
+    s.add_component("g2", fmu, parameters={"a": -0.4, "b": 2.0})
+    s.connect("g1.y", "g2.u")
+    s.connect("g2.y", "g1.u")
+    ssd = cosim.save(s, tmp_path / "loop.ssd")
+    r = run_fresh("tests.cosim_tasks:rerun", str(ssd), 0.02, {"g1.a": 0.7})
+    assert r["executor"] == "Python" and r["rows"] == 5
+    assert r["warm"] == [r["fresh"][0], r["fresh"][1], r["fresh"][0]]
