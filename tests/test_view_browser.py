@@ -315,3 +315,27 @@ def test_report_page(b, tmp_path):
     srcs = b.js("return Array.from(document.querySelectorAll('.doc img')).map(i => i.src);")
     assert len(srcs) == 1 and srcs[0].startswith("data:image/png;base64,")
     b.shot("report")
+
+
+def test_many_panels_are_drawn_when_scrolled_near_at_the_current_zoom(b, tmp_path):
+    """Past 40 panels a panel is drawn only when scrolled near; it opens on the zoom
+    the others have."""
+    t = np.arange(501) * 1e-3
+    cols = {f"u{i}.x": np.sin(2 * np.pi * t + i) for i in range(50)}
+    path = tmp_path / "many.csv"
+    np.savetxt(path, np.column_stack([t, *cols.values()]), delimiter=",",
+               header=",".join(["time", *cols]), comments="", fmt="%.17g")
+    page = view(path)
+    requests, console = b.open(page)
+    br.assert_offline(page, requests, console)
+    drawn = b.js("return window.cosimView.panels.map(p => p.drawn);")
+    assert len(drawn) == 50 and drawn[0] and not drawn[-1]
+    b.js("window.cosimView.setRange([0.1, 0.2]);")
+    b.wait("window.cosimView.range[0] === 0.1")
+    b.js("window.cosimView.panels[49].div.scrollIntoView();")
+    b.wait("window.cosimView.panels[49].drawn && window.cosimView.panels[49].div.layout")
+    assert b.js("return window.cosimView.panels[49].div.layout.xaxis.range;") == \
+        pytest.approx([0.1, 0.2])
+    y = b.js("return Array.from(window.cosimView.panels[49].div.data[0].y);")
+    x = b.js("return Array.from(window.cosimView.panels[49].div.data[0].x);")
+    np.testing.assert_allclose(y, np.float32(np.sin(2 * np.pi * np.array(x) + 49)), rtol=1e-6)
