@@ -27,7 +27,7 @@ from .algorithm import FixedStepAlgorithm
 from .errors import CosimError, SystemDescriptionError, UsageError
 from .execution import Execution
 from .observers import CsvRecorder, MemoryRecorder, ProgressBar
-from .system import System, split_name
+from .system import BindingSource, System, split_name
 
 
 class CosimWarning(UserWarning):
@@ -212,6 +212,8 @@ def _apply_params(system: System, params: dict) -> None:
         if refusal is not None:
             raise SystemDescriptionError(f"parameter override {name}={value}: {refusal}")
         comp.parameters[var] = _typed(variable, value, name)
+        comp.parameter_units.pop(var, None)  # an override is in the FMU's unit
+        comp.parameter_sources[var] = BindingSource(f"{name}={value}", override=True)
 
 
 def _typed(variable, value, name):

@@ -12,7 +12,9 @@ The same module gives the texts of ``cosim info`` and ``cosim check`` and
 """
 from __future__ import annotations
 
+import dataclasses
 import difflib
+import math
 import numbers
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -21,7 +23,8 @@ import numpy as np
 
 from . import modeldesc, units
 from .errors import CosimError, FmuLoadError, IncompatibleConnectionError, SystemDescriptionError
-from .system import Component, Connection, Connector, ResolvedConnection, System
+from .system import (Component, Connection, Connector, EnumerationItem, ResolvedConnection,
+                     System)
 
 ALGORITHMS = ("gauss-seidel", "jacobi")
 
@@ -215,7 +218,10 @@ def settable_refusal(component: str, var, md) -> str | None:
 
 def _ssv_type(value) -> str | None:
     """The SSV type of a bound value, by its Python type (:func:`cosim.ssp.read` gives
-    ssv:Real a float, ssv:Integer an int, ssv:Boolean a bool, ssv:String a str)."""
+    ssv:Real a float, ssv:Integer an int, ssv:Boolean a bool, ssv:String a str,
+    ssv:Enumeration an :class:`~cosim.system.EnumerationItem`)."""
+    if isinstance(value, EnumerationItem):
+        return "Enumeration"
     if isinstance(value, (bool, np.bool_)):
         return "Boolean"
     if isinstance(value, numbers.Integral):
@@ -237,47 +243,106 @@ def _ssv_text(value) -> str:
 #: FMU variable type -> the SSV value types a binding of it may have. FMI 2.0 sets each
 #: type with its own fmi2Set* and converts nothing; an ssv:Integer on a Real is taken
 #: as the same number (exact, as SSP 1.0's own Integer-to-Real connections are), and
-#: an Enumeration is set with fmi2SetInteger, so an ssv:Integer binds it (SSV
-#: Enumeration values are not read here). Everything else, Real to Integer included
-#: (it would have to round), is a mismatch.
+#: an Enumeration is set with fmi2SetInteger, so an ssv:Integer binds it as well as an
+#: ssv:Enumeration (an item name). Everything else, Real to Integer included (it would
+#: have to round), is a mismatch.
 BINDABLE = {"Real": ("Real", "Integer"), "Integer": ("Integer",),
-            "Enumeration": ("Integer",), "Boolean": ("Boolean",), "String": ("String",)}
+            "Enumeration": ("Enumeration", "Integer"), "Boolean": ("Boolean",),
+            "String": ("String",)}
+#: the range of an fmi2Integer (a C int)
+INT_MIN, INT_MAX = -2**31, 2**31 - 1
+
+
+def binding_label(comp: Component, name: str, system: System) -> str:
+    """How a message names the bound value ``comp.name``: ``parameter binding in
+    FILE:LINE`` (its source), ``parameter override NAME=VALUE``, or, for a value set in
+    code, ``parameter binding`` in the system's file if it has one."""
+    source = comp.parameter_sources.get(name)
+    if source is None:
+        return "parameter binding" + (f" in {system.origin}" if system.origin else "")
+    return f"parameter {'override' if source.override else 'binding in'} {source.where}"
 
 
 def _check_parameters(comp: Component, md, system: System, report: CheckReport) -> None:
-    where = f" in {system.origin}" if system.origin else ""
     for name in list(comp.parameters):
+        label = binding_label(comp, name, system)
         var = md.variables.get(name)
         if var is None:
             report.error(SystemDescriptionError(
-                f"parameter binding{where}: {comp.name}.{name}: FMU {md.path.name} "
+                f"{label}: {comp.name}.{name}: FMU {md.path.name} "
                 f"{md.no_variable(name, ('parameter', 'input'))}"))
             continue
         refusal = settable_refusal(comp.name, var, md)
         if refusal is not None:
-            report.error(SystemDescriptionError(f"parameter binding{where}: {refusal}"))
+            report.error(SystemDescriptionError(f"{label}: {refusal}"))
             continue
-        value = comp.parameters[name]
-        given = _ssv_type(value)
-        if given is not None and given not in BINDABLE.get(var.type, (given,)):
-            report.error(SystemDescriptionError(
-                f"parameter binding{where}: {comp.name}.{name} is bound to ssv:{given} "
-                f"value {_ssv_text(value)}, but the FMU variable ({md.path.name}) is of "
-                f"type {var.type}; bind it as ssv:{BINDABLE[var.type][0]}"))
-            continue
-        if given == "Integer" and var.type == "Real":
-            comp.parameters[name] = value = float(value)
-        unit = comp.parameter_units.get(name)
-        if unit and var.type == "Real":
-            try:
-                f, o = units.conversion(unit, units.lookup(unit, system.units, md.units),
-                                        var.unit, units.lookup(var.unit, system.units, md.units),
-                                        f"parameter {comp.name}.{name}")
-            except CosimError as exc:
-                report.error(exc)
-                continue
-            comp.parameters[name] = f * float(comp.parameters[name]) + o
-            del comp.parameter_units[name]
+        try:
+            comp.parameters[name] = _bound_value(comp, name, var, md, system)
+        except CosimError as exc:
+            report.error(type(exc)(f"{label}: {exc}"))
+
+
+def _bound_value(comp: Component, name: str, var, md, system: System):
+    """The value bound to ``var`` as the FMU takes it: of its type, in its unit, the
+    mapping's transformation applied, a finite number in range. The unit and the
+    transformation are consumed (dropped from ``comp``), so a second check of the same
+    system does not apply them again."""
+    value = comp.parameters[name]
+    given = _ssv_type(value)
+    if given is not None and given not in BINDABLE.get(var.type, (given,)):
+        raise SystemDescriptionError(
+            f"{comp.name}.{name} is bound to ssv:{given} value {_ssv_text(value)}, but the "
+            f"FMU variable ({md.path.name}) is of type {var.type}; bind it as "
+            f"ssv:{BINDABLE[var.type][0]}")
+    if given == "Enumeration":
+        value = _item_value(comp.name, var, value)
+    if given == "Integer" and var.type == "Real":
+        value = float(value)
+    source = comp.parameter_sources.get(name)
+    unit = comp.parameter_units.pop(name, None)
+    if unit and var.type == "Real" and not (source and source.suppress_unit_conversion):
+        f, o = units.conversion(unit, units.lookup(unit, system.units, md.units),
+                                var.unit, units.lookup(var.unit, system.units, md.units),
+                                f"parameter {comp.name}.{name}")
+        value = f * value + o
+    if source is not None and source.transformation is not None:
+        if var.type != "Real":
+            raise SystemDescriptionError(
+                f"{comp.name}.{name}: a LinearTransformation needs a Real variable, "
+                f"not {var.type}")
+        lt = source.transformation
+        value = lt.factor * value + lt.offset
+        comp.parameter_sources[name] = dataclasses.replace(source, transformation=None)
+    _check_number(comp.name, var, value)
+    return value
+
+
+def _item_value(component: str, var, item: str) -> int:
+    """The integer of the enumeration item named ``item`` in ``var``'s type."""
+    items = var.items or {}
+    if item in items:
+        return items[item]
+    close = difflib.get_close_matches(item, list(items), n=3, cutoff=0.6)
+    known = ", ".join(f"{k}={v}" for k, v in items.items())
+    hint = f"; closest: {', '.join(map(repr, close))}" if close else ""
+    raise SystemDescriptionError(
+        f"{component}.{var.name}: {item!r} is no item of its enumeration "
+        f"({known or 'the FMU lists none'}){hint}")
+
+
+def _check_number(component: str, var, value) -> None:
+    """Refuse a value no FMU can take: a Real that is not finite (``1e400`` reads as
+    inf), an Integer outside a C int, an Enumeration value that is no item."""
+    if var.type == "Real" and not math.isfinite(value):
+        raise SystemDescriptionError(f"{component}.{var.name} = {value!r} is not a finite "
+                                     "number")
+    if var.type in ("Integer", "Enumeration") and not INT_MIN <= value <= INT_MAX:
+        raise SystemDescriptionError(f"{component}.{var.name} = {value} is out of the "
+                                     f"range of an fmi2Integer ({INT_MIN}..{INT_MAX})")
+    if var.type == "Enumeration" and var.items and value not in var.items.values():
+        known = ", ".join(f"{k}={v}" for k, v in var.items.items())
+        raise SystemDescriptionError(f"{component}.{var.name} = {value} is no item of its "
+                                     f"enumeration ({known})")
 
 
 # -- connections --------------------------------------------------------------------

@@ -32,6 +32,9 @@ class Variable:
     start: object
     unit: str | None
     description: str | None
+    #: an Enumeration's items, ``{name: value}``, in the order declared (None: not an
+    #: Enumeration, or its type lists none)
+    items: dict[str, int] | None = None
 
 
 @dataclass
@@ -111,7 +114,7 @@ def _read(path: Path, _mtime: int) -> ModelDescription:
         raise FmuLoadError(f"{path}: not an FMI 2.0 co-simulation FMU")
     variables = {
         v.name: Variable(v.name, v.valueReference, v.type, v.causality, v.variability,
-                         v.initial, v.start, _unit_name(v), v.description)
+                         v.initial, v.start, _unit_name(v), v.description, _items(v))
         for v in md.modelVariables
     }
     cs = md.coSimulation
@@ -134,6 +137,12 @@ def _unit_name(v) -> str | None:
         return v.unit
     declared = getattr(v, "declaredType", None)
     return getattr(declared, "unit", None) or None
+
+
+def _items(v) -> dict[str, int] | None:
+    declared = getattr(v, "declaredType", None)
+    items = getattr(declared, "items", None) if v.type == "Enumeration" else None
+    return {i.name: int(i.value) for i in items} if items else None
 
 
 def _unit(u) -> Unit:

@@ -34,6 +34,8 @@ written for libcosim keep their steps.
 from __future__ import annotations
 
 import atexit
+import dataclasses
+import difflib
 import hashlib
 import math
 import os
@@ -48,16 +50,19 @@ from lxml import etree
 
 from .errors import SystemDescriptionError
 from .fastloop import cache_dir, owned_privately
-from .system import Component, Connection, Connector, LinearTransformation, System, Unit
+from .system import (BindingSource, Component, Connection, Connector, EnumerationItem,
+                     LinearTransformation, System, Unit)
 
 SSD_NS = "http://ssp-standard.org/SSP1/SystemStructureDescription"
 SSC_NS = "http://ssp-standard.org/SSP1/SystemStructureCommon"
 SSV_NS = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
+SSM_NS = "http://ssp-standard.org/SSP1/SystemStructureParameterMapping"
 PC_NS = "http://pneusim.org/SSP1/cosim"
 OSP_NS = "http://opensimulationplatform.com/SSP/OSPAnnotations"
 PC_TYPE = "org.pneusim.cosim"
 OSP_TYPE = "com.opensimulationplatform"
-NS = {"ssd": SSD_NS, "ssc": SSC_NS, "ssv": SSV_NS, "pc": PC_NS, "osp": OSP_NS}
+NS = {"ssd": SSD_NS, "ssc": SSC_NS, "ssv": SSV_NS, "ssm": SSM_NS, "pc": PC_NS,
+      "osp": OSP_NS}
 FMU_TYPE = "application/x-fmu-sharedlibrary"
 SSD_IN_SSP = "SystemStructure.ssd"
 TYPES = ("Real", "Integer", "Boolean", "String", "Enumeration", "Binary")
@@ -96,7 +101,7 @@ def read(path: str | Path, parameter_sets=()) -> System:
     else:
         system = _system(_parse(path, "SystemStructureDescription.xsd"), path.resolve())
     for ssv in parameter_sets:
-        _apply_system_parameters(system, read_ssv(ssv), str(ssv))
+        _apply_system_parameters(system, _ssv_bindings(ssv))
     return system
 
 
@@ -104,31 +109,45 @@ def _read_archive(archive: Path) -> System:
     """The system of an .ssp; messages name the archive and the file inside it
     (``q.ssp/SystemStructure.ssd:12``), not the cache directory it is extracted to."""
     target = _extract(archive)
+
+    def named(text: str) -> str:
+        for extracted in {str(target.resolve()), str(target)}:
+            text = text.replace(extracted, str(archive))
+        return text
+
     try:
         path = target / SSD_IN_SSP
         system = _system(_parse(path, "SystemStructureDescription.xsd"), path.resolve())
     except SystemDescriptionError as exc:
-        text = str(exc)
-        for extracted in {str(target.resolve()), str(target)}:
-            text = text.replace(extracted, str(archive))
-        raise SystemDescriptionError(text) from None
+        raise SystemDescriptionError(named(str(exc))) from None
+    for comp in system.components.values():   # the check's messages name them later
+        for name, source in comp.parameter_sources.items():
+            comp.parameter_sources[name] = dataclasses.replace(source, where=named(source.where))
     system.archive = archive.resolve()
     return system
 
 
-def write(system: System, path: str | Path) -> Path:
-    """Write ``system`` as .ssd or, by suffix, as an .ssp archive with its FMUs inside."""
+def write(system: System, path: str | Path, **kw) -> Path:
+    """Write ``system`` as .ssd or, by suffix, as an .ssp archive with its FMUs inside
+    (:func:`cosim.sspwrite.write`)."""
     from .sspwrite import write as _write
 
-    return _write(system, path)
+    return _write(system, path, **kw)
 
 
 def read_ssv(path: str | Path) -> dict[str, tuple[object, str | None]]:
     """Parameters of an .ssv file: ``{name: (typed value, unit or None)}``."""
+    return {name: (value, unit) for name, value, unit, _ in _ssv_bindings(path)}
+
+
+def _ssv_bindings(path) -> list:
+    """An .ssv file's parameters as bindings ``(name, value, unit, BindingSource)``."""
     path = Path(path)
     if not path.is_file():
         raise SystemDescriptionError(f"{path}: parameter set not found")
-    return _parameter_set(_parse(path, "SystemStructureParameterValues.xsd"), path)
+    root = _parse(path, "SystemStructureParameterValues.xsd")
+    return [(name, value, unit, BindingSource(f"{path}:{line}", root.get("name")))
+            for name, (value, unit, line) in _parameter_set(root, path).items()]
 
 
 # -- XML and validation -------------------------------------------------------------
@@ -226,8 +245,7 @@ def _system(root: etree._Element, path: Path) -> System:
     for el in sys_el.findall("ssd:Connections/ssd:Connection", NS):
         system.connections.append(_connection(el))
     # System-level bindings take precedence over component-level ones (SSP 1.0).
-    for params, where in _bindings(sys_el, path):
-        _apply_system_parameters(system, params, where)
+    _apply_system_parameters(system, _bindings(sys_el, path))
     return system
 
 
@@ -291,8 +309,8 @@ def _component(el: etree._Element, system: System, path: Path) -> None:
     comp = system.add_component(name, el.get("source"), rate=_rate(el, system, where))
     for c in el.findall("ssd:Connectors/ssd:Connector", NS):
         comp.connectors[c.get("name")] = _connector(c)
-    for params, src in _bindings(el, path):
-        _apply(comp, params, src)
+    for binding in _bindings(el, path, comp.path):
+        _apply(comp, *binding)
 
 
 def _rate(el, system: System, where: str) -> Fraction:
@@ -338,65 +356,189 @@ def _connection(el: etree._Element) -> Connection:
 
 # -- parameter bindings ---------------------------------------------------------------
 
-def _bindings(el: etree._Element, path: Path):
-    """Yield ``(parameters, where)`` for each ParameterBinding of ``el``, in order."""
+#: what a ParameterBinding and its ParameterMapping hold: (MIME type, inline element,
+#: schema, what it is called)
+_SOURCES = {
+    "set": ("application/x-ssp-parameter-set", "ssd:ParameterValues/ssv:ParameterSet",
+            "SystemStructureParameterValues.xsd", "parameter set"),
+    "mapping": ("application/x-ssp-parameter-mapping", "ssm:ParameterMapping",
+                "SystemStructureParameterMapping.xsd", "parameter mapping"),
+}
+
+
+def _bindings(el: etree._Element, path: Path, fmu: Path | None = None):
+    """Yield ``(name, value, unit, BindingSource)`` for every parameter of every
+    ``ssd:ParameterBinding`` of ``el``, in document order (a later one wins).
+
+    The parameter source is inline (``ssd:ParameterValues``) or an .ssv file
+    (``source``, relative to the SSD, or with ``sourceBase="component"`` a member of
+    the component's FMU ``fmu``). Names get the binding's ``prefix``, then its
+    ``ssd:ParameterMapping`` (inline or an .ssm) renames them and may transform the
+    values (SSP 1.0: prefix first, then the mapping; an entry may name a parameter
+    with or without the prefix).
+    """
     for b in el.findall("ssd:ParameterBindings/ssd:ParameterBinding", NS):
         where = f"{path}:{b.sourceline}"
-        if b.get("type", "application/x-ssp-parameter-set") != "application/x-ssp-parameter-set":
-            raise SystemDescriptionError(f"{where}: parameter binding type {b.get('type')!r} is not supported")
-        if b.get("sourceBase", "SSD") != "SSD":
-            raise SystemDescriptionError(f"{where}: sourceBase='component' is not supported")
-        if b.get("source"):
-            ssv = (path.parent / b.get("source")).resolve()
-            params = read_ssv(ssv)
-        else:
-            pset = b.find("ssd:ParameterValues/ssv:ParameterSet", NS)
-            if pset is None:
-                continue
-            validate(pset, "SystemStructureParameterValues.xsd", where)
-            params = _parameter_set(pset, path)
+        pset, shown = _binding_source(b, "set", path, fmu, where)
+        if pset is None:
+            continue
         prefix = b.get("prefix", "")
-        yield {prefix + k: v for k, v in params.items()}, str(b.get("source") or where)
+        params = {prefix + p: v for p, v in _parameter_set(pset, shown).items()}
+        mapping = _mapping(b.find("ssd:ParameterMapping", NS), path, fmu, where)
+        for entry in mapping.values():   # before any is applied: the file to fix first
+            if entry.source not in params and prefix + entry.source not in params:
+                raise SystemDescriptionError(
+                    f"{entry.where}: mapping entry source {entry.source!r} is no parameter "
+                    f"of {shown}; {_closest(entry.source, list(params), 'its parameters')}")
+        for full, (value, unit, line) in params.items():
+            origin = BindingSource(f"{shown}:{line}", pset.get("name"))
+            entry = mapping.get(full) or mapping.get(full[len(prefix):])
+            if entry is None:
+                yield full, value, unit, origin
+            else:
+                yield entry.target, entry.map(value), unit, dataclasses.replace(
+                    origin, where=f"{origin.where} via {entry.where}",
+                    transformation=entry.transformation,
+                    suppress_unit_conversion=entry.suppress_unit_conversion)
 
 
-def _parameter_set(root: etree._Element, path: Path) -> dict[str, tuple[object, str | None]]:
+def _closest(name: str, names: list[str], label: str) -> str:
+    """``closest: 'a', 'b'`` (difflib), else ``<label>: a, b, c``."""
+    close = difflib.get_close_matches(name, names, n=3, cutoff=0.6)
+    if close:
+        return "closest: " + ", ".join(map(repr, close))
+    return f"{label}: {', '.join(names) or 'none'}"
+
+
+def _binding_source(el, kind: str, path: Path, fmu, where: str):
+    """The root element of a binding's parameter set or mapping (``kind``), inline or
+    from its ``source``, and the name to give it in messages; ``(None, None)`` if it
+    has none."""
+    mime, inline, schema, what = _SOURCES[kind]
+    if el.get("type", mime) != mime:
+        raise SystemDescriptionError(f"{where}: {what} type {el.get('type')!r} is not "
+                                     f"supported (only {mime})")
+    source = el.get("source")
+    if not source:
+        root = el.find(inline, NS)
+        if root is None:
+            return None, None
+        validate(root, schema, where)
+        return root, path
+    if el.get("sourceBase", "SSD") == "component":
+        if fmu is None:
+            raise SystemDescriptionError(f"{where}: sourceBase='component' on a system")
+        return _parse_member(fmu, source, schema, where), f"{fmu}/{source}"
+    file = (path.parent / source).resolve()
+    if not file.is_file():
+        raise SystemDescriptionError(f"{where}: {what} {source} not found ({file})")
+    return _parse(file, schema), file
+
+
+def _parse_member(fmu: Path, member: str, schema: str, where: str) -> etree._Element:
+    """A file inside an FMU (``sourceBase="component"``), parsed and validated."""
+    shown = f"{fmu}/{member}"
+    try:
+        with zipfile.ZipFile(fmu) as zf:
+            data = zf.read(member.lstrip("/"))
+    except (OSError, KeyError, zipfile.BadZipFile) as exc:
+        raise SystemDescriptionError(f"{where}: cannot read {shown} "
+                                     f"({exc.__class__.__name__}: {exc})") from None
+    try:
+        root = etree.fromstring(data, base_url=shown)
+    except etree.XMLSyntaxError as exc:
+        raise SystemDescriptionError(f"{shown}:{exc.lineno}: not well-formed XML: {exc.msg}") from None
+    validate(root, schema, shown)
+    return root
+
+
+class _MappingEntry:
+    """An ``ssm:MappingEntry``: ``source`` (a name of the parameter set) is bound as
+    ``target``; a LinearTransformation waits for the check (units first), a mapping
+    table of Boolean, Integer or Enumeration values applies here."""
+
+    def __init__(self, el, where: str):
+        self.source, self.target, self.where = el.get("source"), el.get("target"), where
+        self.suppress_unit_conversion = el.get("suppressUnitConversion", "false") in ("true", "1")
+        self.transformation, self.table = None, None
+        lt = el.find("ssc:LinearTransformation", NS)
+        if lt is not None:
+            self.transformation = LinearTransformation(_number(lt, "factor", 1.0),
+                                                       _number(lt, "offset", 0.0))
+        for kind, parse in (("Boolean", lambda t: t.strip() in ("true", "1")),
+                            ("Integer", int), ("Enumeration", EnumerationItem)):
+            table = el.find(f"ssc:{kind}MappingTransformation", NS)
+            if table is not None:
+                self.table = {parse(e.get("source")): parse(e.get("target"))
+                              for e in table.findall("ssc:MapEntry", NS)}
+
+    def map(self, value):
+        """``value`` through the mapping table, if any: an entry of the value's own type
+        (a Boolean table does not map the Integer 1); others pass unchanged."""
+        for source, target in (self.table or {}).items():
+            if type(source) is type(value) and source == value:
+                return target
+        return value
+
+
+def _mapping(el, path: Path, fmu, where: str) -> dict:
+    """A binding's ``ssd:ParameterMapping`` ``el`` as ``{source name: _MappingEntry}``."""
+    root, shown = (None, None) if el is None else _binding_source(el, "mapping", path, fmu,
+                                                                    where)
+    entries = {}
+    for e in ([] if root is None else root.findall("ssm:MappingEntry", NS)):
+        entry = _MappingEntry(e, f"{shown}:{e.sourceline}")
+        if entry.source in entries:
+            raise SystemDescriptionError(f"{entry.where}: a second mapping entry for "
+                                         f"{entry.source!r}")
+        entries[entry.source] = entry
+    return entries
+
+
+def _parameter_set(root: etree._Element, path) -> dict[str, tuple[object, str | None, int]]:
+    """``{name: (typed value, unit or None, line)}`` of an ``ssv:ParameterSet``."""
     params = {}
     for p in root.findall("ssv:Parameters/ssv:Parameter", NS):
         for t in TYPES:
             v = p.find(f"ssv:{t}", NS)
             if v is not None:
                 break
-        if t in ("Enumeration", "Binary"):
+        if t == "Binary":
             raise SystemDescriptionError(
-                f"{path}:{p.sourceline}: parameter {p.get('name')!r}: {t} values are not supported")
-        params[p.get("name")] = (_typed(t, v), v.get("unit"))
+                f"{path}:{p.sourceline}: parameter {p.get('name')!r}: Binary values are not supported")
+        params[p.get("name")] = (_typed(t, v), v.get("unit"), p.sourceline)
     return params
 
 
 def _typed(type_: str, el: etree._Element):
-    """The ``value`` of an ``ssv:<type_>`` element as that type."""
+    """The ``value`` of an ``ssv:<type_>`` element as that type (an Enumeration's item
+    name as :class:`EnumerationItem`, resolved against the FMU by the check)."""
     if type_ in ("Real", "Integer"):
         return _number(el, "value", kind=float if type_ == "Real" else int)
     if type_ == "Boolean":
         return el.get("value").strip() in ("true", "1")
+    if type_ == "Enumeration":
+        return EnumerationItem(el.get("value"))
     return el.get("value")
 
 
-def _apply(comp: Component, params: dict, where: str) -> None:
-    for name, (value, unit) in params.items():
-        comp.parameters[name] = value
-        if unit:
-            comp.parameter_units[name] = unit
-        else:
-            comp.parameter_units.pop(name, None)
+def _apply(comp: Component, name: str, value, unit, source: BindingSource) -> None:
+    comp.parameters[name] = value
+    comp.parameter_sources[name] = source
+    if unit:
+        comp.parameter_units[name] = unit
+    else:
+        comp.parameter_units.pop(name, None)
 
 
-def _apply_system_parameters(system: System, params: dict, where: str) -> None:
+def _apply_system_parameters(system: System, bindings) -> None:
     """Apply system-level names ``component.variable`` (component names have no dot)."""
-    for name, value in params.items():
+    for name, value, unit, source in bindings:
         comp_name, dot, var = name.partition(".")
         if not dot or comp_name not in system.components:
+            hint = _closest(comp_name, list(system.components), "its components")
             raise SystemDescriptionError(
-                f"{where}: parameter {name!r} names no component of system {system.name!r}; "
-                "use COMPONENT.VARIABLE or bind it on the component")
-        _apply(system.components[comp_name], {var: value}, where)
+                f"{source.where}: parameter {name!r} names no component of system "
+                f"{system.name!r}; use COMPONENT.VARIABLE ({hint}) or bind it on the "
+                "component")
+        _apply(system.components[comp_name], var, value, unit, source)

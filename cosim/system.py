@@ -38,6 +38,34 @@ class Unit:
     offset: float = 0.0
 
 
+class EnumerationItem(str):
+    """An ``ssv:Enumeration`` value: the NAME of an item of the target variable's
+    enumeration type (SSV 1.0), set as the item's integer; the system check looks the
+    name up in the FMU's type and puts the integer in its place."""
+
+    __slots__ = ()
+
+
+@dataclass(frozen=True)
+class BindingSource:
+    """Where a component's bound value came from, for messages and for writing it back.
+
+    ``where`` is ``FILE:LINE`` of the parameter (in the .ssv, or the SSD holding the
+    inline set), followed by ``via MAP.ssm:LINE`` when a mapping renamed it; or the
+    override (``NAME=VALUE`` as given). ``set_name`` is the ``ssv:ParameterSet``'s name (None: set
+    in code or overridden). ``transformation`` (of an ``ssm:MappingEntry``) is applied
+    by the system check after the unit conversion, as SSP 1.0 orders them, unless
+    ``suppress_unit_conversion``.
+    """
+
+    where: str
+    set_name: str | None = None
+    transformation: LinearTransformation | None = None
+    suppress_unit_conversion: bool = False
+    #: an override of the run (``--param``, ``params=``): ``where`` is ``NAME=VALUE``
+    override: bool = False
+
+
 @dataclass
 class Connector:
     """A component's connector as declared in the SSD (SSP 1.0 ``ssd:Connector``)."""
@@ -67,6 +95,9 @@ class Component:
     #: units of parameter values given with one (SSV ``unit``); the system check
     #: converts such values into the FMU variable's unit and drops the entry
     parameter_units: dict[str, str] = field(default_factory=dict)
+    #: where each bound value came from (:class:`BindingSource`); values set in code
+    #: have none
+    parameter_sources: dict[str, BindingSource] = field(default_factory=dict)
 
 
 @dataclass
@@ -77,6 +108,8 @@ class Connection:
     end: tuple[str, str]
     transformation: LinearTransformation | None = None
     suppress_unit_conversion: bool = False
+    #: an override of the run (``--param``, ``params=``): ``where`` is ``NAME=VALUE``
+    override: bool = False
 
     def __str__(self) -> str:
         return f"{'.'.join(filter(None, self.start))} -> {'.'.join(filter(None, self.end))}"

@@ -273,12 +273,35 @@ def run_system(components, stop=0.01, step=1e-3, params=None, record=None, conne
 
 
 def refusals(fmu, values):
-    """For each ``{parameter: value}`` in ``values``, the error of a one-unit run
-    (None if it ran)."""
+    """For each ``{parameter: value}`` in ``values`` (Reals), the error the unit itself
+    gives when a host sets them and initializes it (None if it took them): through the
+    slave layer alone, since the master's check refuses a value that is not finite
+    before any FMU sees it, and other hosts (fmpy, libcosim, ecos) do not."""
+    from cosim import modeldesc
+    from cosim.errors import SimulationError
+    from cosim.slave import FmpySlave
+
+    md = modeldesc.read(fmu)
     out = []
     for parameters in values:
-        status, value = run_system({"u": (fmu, parameters)})
-        out.append(value if status == "error" else None)
+        slave = FmpySlave("u", md)
+        try:
+            slave.instantiate()
+            slave.setup_experiment(0.0, 0.01)
+            for name, value in parameters.items():
+                batch = slave.batch("Real", [md.variables[name].value_reference])
+                batch.values[0] = value
+                slave.set(batch)
+            slave.enter_initialization_mode()
+            outputs = [v.value_reference for v in md.by_causality("output") if v.type == "Real"]
+            slave.get(slave.batch("Real", outputs))   # as the master's first exchange does
+            slave.exit_initialization_mode()
+            slave.do_step(0.0, 1e-3)
+            out.append(None)
+        except SimulationError as exc:
+            out.append(str(exc))
+        finally:
+            slave.free()
     return out
 
 

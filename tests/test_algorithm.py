@@ -117,9 +117,10 @@ def test_fmu_error_names_component_and_time_and_keeps_the_csv_so_far(fmu, tmp_pa
     assert sidecar["parameters"]["integ"] == {"fail_at": 0.0055} and sidecar["overrides"] == {}
 
 
-def nan_then_failing_exit(fmu):
-    """(Run in a fresh interpreter.) ``gain.y = nan`` feeds ``integ.u``; leaving
-    initialization then fails in ``integ``, as a unit refusing a NaN input would."""
+def nan_then_failing_exit(fmu, nan_fmu):
+    """(Run in a fresh interpreter.) ``gain.y = nan`` (the C kit's NanAt from t = 0)
+    feeds ``integ.u``; leaving initialization then fails in ``integ``, as a unit refusing
+    a NaN input would."""
     import warnings
 
     import cosim
@@ -134,7 +135,7 @@ def nan_then_failing_exit(fmu):
         original(self)
     slave.FmpySlave.exit_initialization_mode = exit_initialization_mode
     s = cosim.System("nan")
-    s.add_component("gain", fmu, parameters={"b": float("nan")})
+    s.add_component("gain", nan_fmu, parameters={"t_bad": 0.0})
     s.add_component("integ", fmu)
     s.connect("gain.y", "integ.u")
     try:
@@ -146,8 +147,11 @@ def nan_then_failing_exit(fmu):
     return None
 
 
-def test_a_nan_fed_in_is_named_also_when_leaving_initialization_fails(fmu):
-    kind, message = run_fresh("tests.test_algorithm:nan_then_failing_exit", fmu)
+def test_a_nan_fed_in_is_named_also_when_leaving_initialization_fails(fmu, tmp_path):
+    from tests import cfmu
+
+    nan_fmu = str(cfmu.build("NanAt", tmp_path))
+    kind, message = run_fresh("tests.test_algorithm:nan_then_failing_exit", fmu, nan_fmu)
     assert kind == "SimulationError"
     assert message.startswith("in initialization, output gain.y = nan feeds integ.u: ")
     assert message.endswith("; then component 'integ': fmi2ExitInitializationMode returned error")

@@ -3,6 +3,7 @@
 ``resolve`` reads only model descriptions, so these tests use FMU archives that hold
 just a hand-written ``modelDescription.xml`` (fmpy reads them like any FMU).
 """
+import re
 import warnings
 import zipfile
 from fractions import Fraction
@@ -186,7 +187,8 @@ def test_binding_error_in_an_ssp_names_the_archive_not_its_extraction(fmus, tmp_
     s.components["d"].parameters["kk"] = 1.0
     archive = ssp.write(s, tmp_path / "t.ssp")
     (error,) = inspect.resolve(ssp.read(archive)).errors
-    assert error.startswith(f"parameter binding in {archive}/SystemStructure.ssd: d.kk: ")
+    assert re.match(rf"parameter binding in {re.escape(str(archive))}/SystemStructure.ssd:\d+: d.kk: ",
+                    error), error
 
 
 def test_unconnected_input_warns_unless_bound(fmus):
@@ -335,11 +337,12 @@ def test_binding_of_an_output_in_an_ssd_is_refused_naming_the_file(
         settable, no_instantiation, tmp_path):
     settable.components["p"].parameters["y"] = 1.0
     ssd = ssp.write(settable, tmp_path / "bound.ssd")
+    line = next(n for n, text in enumerate(ssd.read_text().splitlines(), 1) if 'name="y"' in text)
     r = inspect.resolve(ssp.read(ssd))
-    assert r.errors == [f"parameter binding in {ssd.resolve()}: p.y is an output "
+    assert r.errors == [f"parameter binding in {ssd.resolve()}:{line}: p.y is an output "
                         '(causality="output" variability="continuous" initial="calculated"): '
                         "only parameters and inputs can be given values; those of p: k, u"]
-    with pytest.raises(SystemDescriptionError, match="parameter binding in .*bound.ssd: p.y"):
+    with pytest.raises(SystemDescriptionError, match=r"parameter binding in .*bound.ssd:\d+: p.y"):
         cosim.simulate(ssd, stop=0.01, step=0.001)
 
 
@@ -385,7 +388,7 @@ def test_misspelt_binding_is_refused_with_the_closest_names(fmus, no_instantiati
     assert not [w for w in r.warnings if w.startswith("parameter")]
     ssd = ssp.write(s, tmp_path / "kk.ssd")
     with pytest.raises(SystemDescriptionError,
-                       match=r"parameter binding in .*kk.ssd: d.kk: .*closest: 'k'"):
+                       match=r"parameter binding in .*kk.ssd:\d+: d.kk: .*closest: 'k'"):
         cosim.simulate(ssd, stop=0.01, step=0.001)
 
 
@@ -415,7 +418,9 @@ def test_binding_of_the_wrong_type_is_refused_in_the_check(typed, tmp_path, name
     typed.components["t"].parameters[name] = value
     ssd = ssp.write(typed, tmp_path / "typed.ssd")
     r = inspect.resolve(ssp.read(ssd))
-    assert r.errors == [f"parameter binding in {ssd.resolve()}: t.{name} is bound to {ssv}, but "
+    line = next(n for n, text in enumerate(ssd.read_text().splitlines(), 1)
+                if f'name="{name}"' in text)
+    assert r.errors == [f"parameter binding in {ssd.resolve()}:{line}: t.{name} is bound to {ssv}, but "
                         f"the FMU variable (T.fmu) is of type {fmi}; bind it as ssv:{fmi}"]
 
 

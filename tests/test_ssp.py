@@ -155,7 +155,7 @@ def test_ssv_naming_no_component_refused(tmp_path):
     (tmp_path / "bad.ssv").write_text(SSV.format(param("car.k", "Real", "1")))
     path = write_ssd(tmp_path, '<ssd:System name="s"><ssd:Elements><ssd:Component name="c" '
                      'source="C.fmu"/></ssd:Elements></ssd:System>\n')
-    with pytest.raises(SystemDescriptionError, match=r"bad.ssv: parameter 'car.k' names no component"):
+    with pytest.raises(SystemDescriptionError, match=r"bad.ssv:2: parameter 'car.k' names no component"):
         ssp.read(path, parameter_sets=[tmp_path / "bad.ssv"])
 
 
@@ -365,3 +365,4 @@ def test_only_ssd_and_ssp_are_systems(tmp_path, name, what, info):
     shown = str(path) if info != "FILE.fmu" else info
     assert str(exc.value) == (f"{path}: {what}, not a system: run, check and export need an "
                               f".ssd or .ssp system; `cosim info {shown}` describes an FMU")
+
