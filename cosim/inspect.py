@@ -16,6 +16,7 @@ import dataclasses
 import difflib
 import math
 import numbers
+import urllib.parse
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -24,7 +25,7 @@ import numpy as np
 from . import modeldesc, units
 from .errors import CosimError, FmuLoadError, IncompatibleConnectionError, SystemDescriptionError
 from .system import (Component, Connection, Connector, EnumerationItem, ResolvedConnection,
-                     System)
+                     System, source_scheme)
 
 ALGORITHMS = ("gauss-seidel", "jacobi")
 
@@ -113,15 +114,49 @@ def resolve(system: System, algorithm: str = "gauss-seidel") -> CheckReport:
 # -- components ---------------------------------------------------------------------
 
 def _load(comp: Component, system: System, report: CheckReport):
+    """The component's model description, if its FMU can run here; else None, with
+    the reason in the report (what the run would fail on when it loads the FMU)."""
+    if comp.path is None and source_scheme(comp.source):
+        report.error(FmuLoadError(_not_a_file(comp)))
+        return None
     path = comp.path if comp.path is not None else Path(comp.source)
     if not path.is_file():
         report.error(FmuLoadError(_missing_fmu(comp, path, system)))
         return None
     try:
-        return modeldesc.read(path)
+        md = modeldesc.read(path)
     except CosimError as exc:
         report.error(FmuLoadError(f"component {comp.name!r}: {exc}"))
         return None
+    import fmpy
+
+    if fmpy.platform not in md.platforms:   # binaries/linux64, win64, darwin64 (FMI 2.0)
+        report.error(FmuLoadError(_no_binary(comp, md, fmpy.platform,
+                                             fmpy.sharedLibraryExtension)))
+        return None
+    return md
+
+
+def _no_binary(comp: Component, md, platform: str, suffix: str) -> str:
+    has = f"it has binaries for {', '.join(md.platforms)} only" if md.platforms else \
+        "it has no binaries"
+    sources = "; it ships C sources (sources/), which `fmpy compile` may build" \
+        if md.has_sources else ""
+    return (f"component {comp.name!r}: FMU {md.path.name} has no binary for this platform "
+            f"(binaries/{platform}/{md.model_identifier}{suffix}): {has}{sources}")
+
+
+def _not_a_file(comp: Component) -> str:
+    """A source URL of a scheme this master does not open (``proxyfmu://``, ``http://``)."""
+    scheme = source_scheme(comp.source)
+    text = (f"component {comp.name!r}: source {comp.source!r} is a {scheme}:// URL, a scheme "
+            "this master does not open: it runs FMU files, given by a path relative to the "
+            "SSD or a file: URI")
+    if scheme == "proxyfmu":  # ecos/libcosim's FMU in a process of its own
+        file = urllib.parse.parse_qs(urllib.parse.urlsplit(comp.source).query).get("file")
+        text += ("; proxyfmu is the out-of-process FMU host of ecos and libcosim"
+                 + (f": point the source at the FMU itself, {file[0]}" if file else ""))
+    return text
 
 
 def _missing_fmu(comp: Component, path: Path, system: System) -> str:

@@ -55,6 +55,10 @@ class ModelDescription:
     default_step: float | None
     default_stop: float | None
     fmpy: object = field(repr=False)  # the fmpy ModelDescription, for the slave layer
+    #: the platforms (``binaries/<platform>/``) with a binary ``<modelIdentifier>.*``
+    platforms: tuple[str, ...] = ()
+    #: whether the FMU ships C sources (``sources/``)
+    has_sources: bool = False
 
     def by_causality(self, causality: str) -> list[Variable]:
         return [v for v in self.variables.values() if v.causality == causality]
@@ -110,8 +114,14 @@ def _read(path: Path, _mtime: int) -> ModelDescription:
         md = fmpy.read_model_description(str(path), validate=False)
     except (zipfile.BadZipFile, KeyError, OSError, ValueError, Exception) as exc:  # noqa: B014
         raise FmuLoadError(f"{path}: not a readable FMU ({exc.__class__.__name__}: {exc})") from None
-    if md.fmiVersion != "2.0" or md.coSimulation is None:
-        raise FmuLoadError(f"{path}: not an FMI 2.0 co-simulation FMU")
+    if md.fmiVersion != "2.0":
+        raise FmuLoadError(f"{path}: an FMI {md.fmiVersion} FMU; this master runs FMI 2.0 "
+                           "co-simulation FMUs only: export it as FMI 2.0 co-simulation")
+    if md.coSimulation is None:
+        raise FmuLoadError(f"{path}: a model-exchange FMU (FMI 2.0, no <CoSimulation>); "
+                           "this master runs co-simulation FMUs only: export it for "
+                           "co-simulation")
+    platforms, has_sources = _contents(path, md.coSimulation.modelIdentifier)
     variables = {
         v.name: Variable(v.name, v.valueReference, v.type, v.causality, v.variability,
                          v.initial, v.start, _unit_name(v), v.description, _items(v))
@@ -128,8 +138,18 @@ def _read(path: Path, _mtime: int) -> ModelDescription:
         can_get_and_set_state=bool(cs.canGetAndSetFMUstate),
         default_step=float(de.stepSize) if de and de.stepSize else None,
         default_stop=float(de.stopTime) if de and de.stopTime else None,
-        fmpy=md,
+        fmpy=md, platforms=platforms, has_sources=has_sources,
     )
+
+
+def _contents(path: Path, identifier: str) -> tuple[tuple[str, ...], bool]:
+    """The platforms with a binary of ``identifier`` in the FMU, and whether it has sources."""
+    with zipfile.ZipFile(path) as zf:
+        names = zf.namelist()
+    platforms = sorted({parts[1] for parts in (n.split("/") for n in names)
+                        if len(parts) == 3 and parts[0] == "binaries"
+                        and parts[2].rsplit(".", 1)[0] == identifier})
+    return tuple(platforms), any(n.startswith("sources/") and not n.endswith("/") for n in names)
 
 
 def _unit_name(v) -> str | None:

@@ -12,6 +12,7 @@ may carry a *LinearTransformation*. A system can also be built in code::
 """
 from __future__ import annotations
 
+import urllib.parse
 from dataclasses import dataclass, field
 from fractions import Fraction
 from pathlib import Path
@@ -146,8 +147,8 @@ class System:
             raise SystemDescriptionError(f"component name {name!r}: must be non-empty and contain no dot")
         if name in self.components:
             raise SystemDescriptionError(f"component {name!r} already exists")
-        path = Path(source)
-        if self.source_file is not None and not path.is_absolute():
+        path = source_path(str(source))
+        if path is not None and self.source_file is not None and not path.is_absolute():
             path = (self.source_file.parent / path).resolve()
         comp = Component(name, str(source), path, parameters=dict(parameters or {}),
                          rate=Fraction(rate))
@@ -165,6 +166,25 @@ class System:
                           suppress_unit_conversion)
         self.connections.append(conn)
         return conn
+
+
+def source_scheme(source: str) -> str | None:
+    """The URI scheme of a component source (``proxyfmu``, ``file``), or None for a
+    plain path (a one-letter "scheme" is a Windows drive, ``C:/x.fmu``)."""
+    scheme = urllib.parse.urlsplit(source).scheme
+    return scheme if len(scheme) > 1 else None
+
+
+def source_path(source: str) -> Path | None:
+    """The FMU file of an SSD component source (an URI, SSP 1.0): a path as written, or
+    the path of a ``file:`` URI; None for a URL of another scheme (``proxyfmu://``),
+    which names no file of ours (the system check says so)."""
+    scheme = source_scheme(source)
+    if scheme is None:
+        return Path(source)
+    if scheme == "file":
+        return Path(urllib.parse.unquote(urllib.parse.urlsplit(source).path))
+    return None
 
 
 def split_name(qualified: str) -> tuple[str, str]:

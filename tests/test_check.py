@@ -24,7 +24,7 @@ UNITS = ('<Unit name="mm"><BaseUnit m="1" factor="0.001"/></Unit>'
 
 
 def make_fmu(path, name, variables, units=UNITS, can_state=False, can_vary=True):
-    """A description-only FMU; ``variables`` are (name, causality, type, unit, start) and
+    """An FMU of a description (and an empty binary); ``variables`` are (name, causality, type, unit, start) and
     optionally a variability (default: by causality and type)."""
     sv, outputs = [], []
     for i, (n, causality, type_, unit, start, *variability) in enumerate(variables, 1):
@@ -47,6 +47,7 @@ def make_fmu(path, name, variables, units=UNITS, can_state=False, can_vary=True)
            f'{"".join(outputs)}</Outputs></ModelStructure></fmiModelDescription>')
     with zipfile.ZipFile(path, "w") as zf:
         zf.writestr("modelDescription.xml", xml)
+        zf.writestr(f"binaries/linux64/{name}.so", b"")  # present; never loaded by a check
     return path
 
 

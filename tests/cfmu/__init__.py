@@ -119,14 +119,16 @@ def _start(v: Var) -> str | None:
 def model_description(name: str, variables, *, guid: str | None = None,
                       enumerations: dict | None = None, units=(), fmi_version="2.0",
                       can_handle_variable_step=True, can_get_and_set_state=True,
-                      default_experiment: str | None = None) -> str:
+                      default_experiment: str | None = None,
+                      interface: str = "CoSimulation") -> str:
     """An FMI 2.0 co-simulation modelDescription.xml for ``variables`` (:class:`Var`).
 
     Value references count 0, 1, ... within each type (Integer and Enumeration
     together), in the order given: what ``fmi2_cs.h`` indexes by. ``enumerations``:
     ``{type name: [item, ...]}`` (item values 1, 2, ...); ``units``: unit names of SI
     base unit 1 (dimensionless for the master's conversions); ``default_experiment``:
-    the attributes of <DefaultExperiment>, e.g. ``'stopTime="1" stepSize="0.01"'``.
+    the attributes of <DefaultExperiment>, e.g. ``'stopTime="1" stepSize="0.01"'``;
+    ``interface="ModelExchange"``: a model-exchange FMU instead.
     """
     guid = guid or "{%s}" % uuid.uuid5(uuid.NAMESPACE_URL, f"pneusim-cfmu:{name}")
     counters: dict[str, int] = {}
@@ -155,15 +157,17 @@ def model_description(name: str, variables, *, guid: str | None = None,
         + "".join(f'<Item name={quoteattr(item)} value="{k}"/>' for k, item in enumerate(items, 1))
         + "</Enumeration></SimpleType>\n" for t, items in (enumerations or {}).items())
     unit_defs = "".join(f'    <Unit name={quoteattr(u)}/>\n' for u in units)
-    flags = (f'canHandleVariableCommunicationStepSize="{str(can_handle_variable_step).lower()}" '
-             f'canGetAndSetFMUstate="{str(can_get_and_set_state).lower()}" '
+    flags = (f'canGetAndSetFMUstate="{str(can_get_and_set_state).lower()}" '
              f'canSerializeFMUstate="{str(can_get_and_set_state).lower()}"')
+    if interface == "CoSimulation":
+        flags = ('canHandleVariableCommunicationStepSize='
+                 f'"{str(can_handle_variable_step).lower()}" ' + flags)
     return "\n".join(filter(None, [
         '<?xml version="1.0" encoding="UTF-8"?>',
         f'<fmiModelDescription fmiVersion="{fmi_version}" modelName="{name}" guid="{guid}" '
         'generationTool="pneusim tests/cfmu" variableNamingConvention="structured" '
         'numberOfEventIndicators="0">',
-        f'  <CoSimulation modelIdentifier="{name}" {flags}/>',
+        f'  <{interface} modelIdentifier="{name}" {flags}/>',
         f"  <UnitDefinitions>\n{unit_defs}  </UnitDefinitions>" if unit_defs else "",
         f"  <TypeDefinitions>\n{types}  </TypeDefinitions>" if types else "",
         f"  <DefaultExperiment {default_experiment}/>" if default_experiment else "",
