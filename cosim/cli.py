@@ -184,7 +184,11 @@ def _export(args) -> int:
     check_writable(args.out)  # before reading the system
     if not args.out.lower().endswith(".ssp"):
         raise SystemDescriptionError(f"--out {args.out}: expected a .ssp file")
-    print(f"written {export_ssp(args.system, args.out)}")
+    path, parameter_set = export_ssp(args.system, args.out)
+    print(f"written {path}")
+    if parameter_set is not None:
+        print(f"every parameter binding is in the set {parameter_set!r}: ecos applies it "
+              f"with --parameterSet {parameter_set}")
     return 0
 
 

@@ -19,6 +19,7 @@ import numbers
 import urllib.parse
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -566,14 +567,28 @@ def _capabilities(report: CheckReport) -> list[str]:
     return lines
 
 
-def export_ssp(ssd_path: str | Path, out_path: str | Path) -> Path:
+class Exported(NamedTuple):
+    """What ``cosim export`` wrote: the archive, and the name of the parameter set that
+    holds every binding (for ecos's ``--parameterSet``; None if nothing is bound)."""
+
+    path: Path
+    parameter_set: str | None
+
+
+def export_ssp(ssd_path: str | Path, out_path: str | Path) -> Exported:
     """``cosim export``: a standard SSP 1.0 archive with the FMUs inside.
 
     The system is checked first; every connected variable gets a connector with the
     FMU's type and unit, so tools that need connectors (libcosim, ecos) find them.
+    Bindings are written inline, in their sets (names kept), in the FMU's units with
+    every mapping and transformation applied; when they come from sets of more than one
+    name, every component also gets a set named after the system holding all of its
+    values, since ecos applies only the one set named on its command line and neither
+    ecos nor libcosim reads system-level bindings (docs/interop.md).
     The step annotations are optional: any SSP 1.0 tool runs the archive unchanged.
     """
     from . import ssp
+    from .sspwrite import common_parameter_set
 
     system = ssp.read(ssd_path)
     report = resolve(system)
@@ -588,7 +603,8 @@ def export_ssp(ssd_path: str | Path, out_path: str | Path) -> Path:
                                               unit if var.type == "Real" else None)
         if unit and unit not in system.units and unit in md.units:
             system.units[unit] = md.units[unit]  # so the archive defines every unit it names
-    return ssp.write(system, out_path)
+    common = common_parameter_set(system)
+    return Exported(ssp.write(system, out_path, parameter_set=common), common)
 
 
 def _yn(flag: bool) -> str:

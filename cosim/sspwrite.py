@@ -20,13 +20,18 @@ from lxml import etree
 
 from .errors import SystemDescriptionError, check_writable, writing
 from .ssp import NS, OSP_NS, OSP_TYPE, PC_NS, PC_TYPE, SSD_IN_SSP, validate
-from .system import Component, Connector, System
+from .system import Component, Connector, EnumerationItem, System
 
 _BASE = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
 
 
-def write(system: System, path: str | Path) -> Path:
+def write(system: System, path: str | Path, *, parameter_set: str | None = None) -> Path:
     """Write ``system`` to ``path``: ``.ssd`` (sources relative to it) or ``.ssp``.
+
+    Bound values are written inline, in sets of the names they were read from
+    (:func:`parameter_sets`); ``parameter_set`` (:func:`common_parameter_set`) adds to
+    every component a set of that name with all its values, for tools that apply only
+    one named set.
 
     The file gets the mode of any newly created file (0666 less the umask), also when
     it replaces an older one. A path that cannot be written raises
@@ -42,9 +47,9 @@ def write(system: System, path: str | Path) -> Path:
     if suffix == ".ssd":
         _refuse_extracted(system, path)
         sources = {c.name: _relative(c, path.parent) for c in system.components.values()}
-        data = to_bytes(system, sources)
+        data = to_bytes(system, sources, parameter_set)
     else:
-        data = _archive(system)
+        data = _archive(system, parameter_set)
     _atomic_write(given, data)
     return path
 
@@ -62,10 +67,10 @@ def _refuse_extracted(system: System, path: Path) -> None:
                 f"extracted to: save the system as .ssp")
 
 
-def _archive(system: System) -> bytes:
+def _archive(system: System, parameter_set: str | None = None) -> bytes:
     """The .ssp archive of ``system``: the SSD and one copy of each FMU file."""
     resources = _resources(system)
-    ssd = to_bytes(system, {name: arc for name, (arc, _) in resources.items()})
+    ssd = to_bytes(system, {name: arc for name, (arc, _) in resources.items()}, parameter_set)
     buffer = io.BytesIO()
     with zipfile.ZipFile(buffer, "w", zipfile.ZIP_DEFLATED) as zf:
         zf.writestr(SSD_IN_SSP, ssd)
@@ -74,9 +79,9 @@ def _archive(system: System) -> bytes:
     return buffer.getvalue()
 
 
-def to_bytes(system: System, sources: dict[str, str]) -> bytes:
+def to_bytes(system: System, sources: dict[str, str], parameter_set: str | None = None) -> bytes:
     """The SSD document of ``system`` with component ``sources`` (validated)."""
-    root = _root(system, sources)
+    root = _root(system, sources, parameter_set)
     validate(root, "SystemStructureDescription.xsd", f"<written {system.name}>")
     return etree.tostring(root, xml_declaration=True, encoding="UTF-8", pretty_print=True)
 
@@ -146,7 +151,7 @@ def _e(parent, tag: str, **attrs):
     return el
 
 
-def _root(system: System, sources: dict[str, str]):
+def _root(system: System, sources: dict[str, str], parameter_set: str | None = None):
     # Annotation namespaces are declared on the root too: libcosim's parser reads an
     # xmlns attribute on osp:Algorithm as a child element ("Unknown algorithm").
     nsmap = {k: NS[k] for k in ("ssd", "ssc", "ssv")}
@@ -160,7 +165,7 @@ def _root(system: System, sources: dict[str, str]):
     elements = _e(sys_el, "ssd:Elements")
     base = _osp_base(system)
     for comp in system.components.values():
-        _component(elements, comp, sources[comp.name], system, base)
+        _component(elements, comp, sources[comp.name], system, base, parameter_set)
     if not len(elements):
         sys_el.remove(elements)
     if system.connections:
@@ -204,7 +209,8 @@ def _default_experiment(root, system: System, base: float | None) -> None:
         _e(alg, "osp:FixedStepAlgorithm", baseStepSize=repr(base))
 
 
-def _component(parent, comp: Component, source: str, system: System, base) -> None:
+def _component(parent, comp: Component, source: str, system: System, base,
+               common: str | None) -> None:
     el = _e(parent, "ssd:Component", name=comp.name, type="application/x-fmu-sharedlibrary",
             source=source)
     connectors = _connectors(comp, system)
@@ -214,8 +220,7 @@ def _component(parent, comp: Component, source: str, system: System, base) -> No
             cel = _e(cs, "ssd:Connector", name=c.name, kind=c.kind)
             if c.type is not None:
                 _e(cel, f"ssc:{c.type}", unit=c.unit if c.type == "Real" else None)
-    if comp.parameters:
-        _parameters(_e(_e(el, "ssd:ParameterBindings"), "ssd:ParameterBinding"), comp)
+    _parameters(el, comp, system, common)
     if comp.rate != 1:
         anns = _e(el, "ssd:Annotations")
         ours = _e(anns, "ssc:Annotation", type=PC_TYPE)
@@ -238,23 +243,67 @@ def _connectors(comp: Component, system: System) -> list[Connector]:
     return list(result.values())
 
 
-def _parameters(binding, comp: Component) -> None:
-    values = _e(binding, "ssd:ParameterValues")
-    pset = _e(values, "ssv:ParameterSet", version="1.0", name=comp.name)
-    params = _e(pset, "ssv:Parameters")
+def parameter_sets(comp: Component, system: System, common: str | None = None) -> list:
+    """The inline ``ssv:ParameterSet``s to write for ``comp``: ``[(name, {variable:
+    value})]``, its bound values grouped by the set each came from (values set in code
+    or overridden are in a set named after the system), in the order first bound.
+
+    ``common`` (:func:`common_parameter_set`, for other tools): one more set of that
+    name last, with all of the component's values; the sets of no name go into it.
+    """
+    sets: dict[str, dict] = {}
     for name, value in comp.parameters.items():
-        p = _e(params, "ssv:Parameter", name=name)
-        if isinstance(value, bool):
-            _e(p, "ssv:Boolean", value="true" if value else "false")
-        elif isinstance(value, int):
-            _e(p, "ssv:Integer", value=value)
-        elif isinstance(value, float):
-            _e(p, "ssv:Real", value=repr(value), unit=comp.parameter_units.get(name))
-        elif isinstance(value, str):
-            _e(p, "ssv:String", value=value)
-        else:
-            raise SystemDescriptionError(
-                f"parameter {comp.name}.{name}: cannot write a {type(value).__name__} value")
+        source = comp.parameter_sources.get(name)
+        set_name = source.set_name if source is not None and source.set_name else None
+        if common is not None and set_name is None:
+            continue
+        sets.setdefault(set_name or system.name, {})[name] = value
+    if common is not None and comp.parameters:
+        sets.pop(common, None)
+        sets[common] = dict(comp.parameters)
+    return list(sets.items())
+
+
+def common_parameter_set(system: System) -> str | None:
+    """The one ``ssv:ParameterSet`` name under which every bound value of the system is
+    found, for a tool that applies only the set named on its command line (ecos's
+    ``--parameterSet``): the sets' own name if they all have one, else the system's
+    name (:func:`parameter_sets` then adds a set of that name to every component).
+    None if nothing is bound."""
+    names = {(s.set_name if (s := comp.parameter_sources.get(n)) and s.set_name else system.name)
+             for comp in system.components.values() for n in comp.parameters}
+    if not names:
+        return None
+    return names.pop() if len(names) == 1 else system.name
+
+
+def _parameters(el, comp: Component, system: System, common: str | None) -> None:
+    sets = parameter_sets(comp, system, common)
+    if not sets:
+        return
+    bindings = _e(el, "ssd:ParameterBindings")
+    for set_name, values in sets:
+        pset = _e(_e(_e(bindings, "ssd:ParameterBinding"), "ssd:ParameterValues"),
+                  "ssv:ParameterSet", version="1.0", name=set_name)
+        params = _e(pset, "ssv:Parameters")
+        for name, value in values.items():
+            _parameter(_e(params, "ssv:Parameter", name=name), comp, name, value)
+
+
+def _parameter(p, comp: Component, name: str, value) -> None:
+    if isinstance(value, EnumerationItem):
+        _e(p, "ssv:Enumeration", value=str(value))
+    elif isinstance(value, bool):
+        _e(p, "ssv:Boolean", value="true" if value else "false")
+    elif isinstance(value, int):
+        _e(p, "ssv:Integer", value=value)
+    elif isinstance(value, float):
+        _e(p, "ssv:Real", value=repr(value), unit=comp.parameter_units.get(name))
+    elif isinstance(value, str):
+        _e(p, "ssv:String", value=value)
+    else:
+        raise SystemDescriptionError(
+            f"parameter {comp.name}.{name}: cannot write a {type(value).__name__} value")
 
 
 def _connection(parent, conn) -> None:

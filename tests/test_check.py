@@ -260,7 +260,7 @@ def test_export_ssp_is_read_by_fmpy_with_fmus_inside(fmus, tmp_path):
     from fmpy.ssp.ssd import read_ssd
 
     ssd = ssp.write(system(fmus, ("s.y_mm", "d.u_m"), factor=2.0), tmp_path / "sys" / "t.ssd")
-    out = inspect.export_ssp(ssd, tmp_path / "t.ssp")
+    out, _ = inspect.export_ssp(ssd, tmp_path / "t.ssp")
     with zipfile.ZipFile(out) as zf:
         assert sorted(zf.namelist()) == ["SystemStructure.ssd", "resources/D.fmu", "resources/S.fmu"]
     theirs = read_ssd(str(out), validate=True)  # fmpy's own reader and validation

@@ -366,3 +366,34 @@ def test_only_ssd_and_ssp_are_systems(tmp_path, name, what, info):
     assert str(exc.value) == (f"{path}: {what}, not a system: run, check and export need an "
                               f".ssd or .ssp system; `cosim info {shown}` describes an FMU")
 
+
+def test_parameter_sets_keep_their_names_and_enumeration_items(tmp_path):
+    """What was read from sets "road" and "car" is written back in sets of those names;
+    values set in code go to a set named after the system; an ssv:Enumeration stays one."""
+    from cosim.sspwrite import common_parameter_set
+    from cosim.system import EnumerationItem
+
+    inline = SSV.split("\n", 1)[1]
+    road = inline.replace('name="p"', 'name="road"').format(
+        param("kind", "String", "bump") + param("mode", "Enumeration", "high"))
+    car = inline.replace('name="p"', 'name="car"').format(param("Ms", "Real", "2305"))
+    path = write_ssd(tmp_path, f'''<ssd:System name="s"><ssd:Elements>
+  <ssd:Component name="road" source="R.fmu"><ssd:ParameterBindings><ssd:ParameterBinding>
+    <ssd:ParameterValues>{road}</ssd:ParameterValues></ssd:ParameterBinding></ssd:ParameterBindings>
+  </ssd:Component>
+  <ssd:Component name="car" source="C.fmu"><ssd:ParameterBindings><ssd:ParameterBinding>
+    <ssd:ParameterValues>{car}</ssd:ParameterValues></ssd:ParameterBinding></ssd:ParameterBindings>
+  </ssd:Component></ssd:Elements></ssd:System>
+''')
+    system = ssp.read(path)
+    assert system.components["road"].parameters == {"kind": "bump", "mode": "high"}
+    assert type(system.components["road"].parameters["mode"]) is EnumerationItem
+    system.components["car"].parameters["Mu"] = 325.0     # set in code: no set
+    back = ssp.read(ssp.write(system, tmp_path / "back.ssd"))
+    names = {c: {s.set_name for s in comp.parameter_sources.values()}
+             for c, comp in back.components.items()}
+    assert names == {"road": {"road"}, "car": {"car", "t"}}   # "t": the system's name
+    assert type(back.components["road"].parameters["mode"]) is EnumerationItem
+    assert common_parameter_set(back) == "t"      # more than one name: the system's
+    del back.components["car"].parameters["Mu"], back.components["car"].parameters["Ms"]
+    assert common_parameter_set(back) == "road"   # one name: that one
