@@ -33,11 +33,13 @@ from __future__ import annotations
 
 import math
 
-from . import executor as executormod
+from . import fastloop
 from . import plan as planmod
+from .executor import Executor, PythonExecutor
 from .errors import SimulationError, SystemDescriptionError
 from .slave import Slave
 
+#: the master algorithms, the default first
 ALGORITHMS = ("gauss-seidel", "jacobi")
 
 
@@ -82,8 +84,8 @@ class FixedStepAlgorithm:
                                   rtol=rtol, atol=atol, max_iter=max_iter)
         self.record = list(self.plan.record)
         self.ticks_per_step, self.period = self.plan.ticks_per_step, self.plan.period
-        #: what runs the plan (:func:`cosim.executor.select`): kind "C" or "Python"
-        self.executor = executormod.select(self.plan, fast)
+        #: what runs the plan (:func:`executor_for`): kind "C" or "Python"
+        self.executor = executor_for(self.plan, fast)
         self.time = 0.0
         self.done = False
 
@@ -241,6 +243,12 @@ class FixedStepAlgorithm:
     def terminate(self):
         for slave in self.slaves.values():
             slave.terminate()
+
+
+def executor_for(plan, fast: bool = True) -> Executor:
+    """The C executor where it can run ``plan`` (and ``fast``), else the Python one."""
+    c = fastloop.CExecutor.of(plan) if fast else None
+    return PythonExecutor(plan) if c is None else c
 
 
 def _check_slaves(slaves: dict) -> None:

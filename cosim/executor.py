@@ -11,7 +11,8 @@ run every plan the same to the last bit (``tests/test_fastloop.py``):
   every phase is a raw ctypes call (FMUs loaded in this process), and inherits the
   rest from :class:`PythonExecutor`.
 
-:func:`select` gives the C one where it can run the plan, else the Python one.
+:func:`cosim.algorithm.executor_for` gives the C one where it can run the plan, else
+the Python one.
 
 The interface: :meth:`~Executor.begin` a run at ``t0``; :meth:`~Executor.run_calls`
 (initialization, the last exchange); :meth:`~Executor.run_ticks` (micro-ticks ``first
@@ -62,17 +63,6 @@ class Executor:
         values then (``y[plan.record_idx]``). On a failure the samples of the steps
         made, ``(tick - first) // ticks_per_step`` of them, are in place."""
         raise NotImplementedError
-
-
-def select(plan: Plan, fast: bool = True) -> Executor:
-    """The C executor where it can run ``plan`` (and ``fast``), else the Python one."""
-    if fast:
-        from .fastloop import CExecutor
-
-        c = CExecutor.of(plan)
-        if c is not None:
-            return c
-    return PythonExecutor(plan)
 
 
 _double = ctypes.c_double
