@@ -10,10 +10,11 @@ quarter car. A failing call comes back with where it happened, and the error the
 Python executor would have raised is raised.
 
 The C source is compiled on first use with the system's C compiler (``$CC`` or gcc)
-into the cache directory (``$COSIM_CACHE``, else ``<tmp>/cosim-<uid>``), named by the
-hash of the source and of this interpreter's ABI, so it is built once per machine. A
-library is loaded from there only if that directory and the file are this user's and
-writable by nobody else; otherwise it is compiled into a private temporary directory.
+into the cache (:mod:`cosim.cache`: ``$COSIM_CACHE``, else ``<tmp>/cosim-<uid>``),
+named by the hash of the source and of this interpreter's ABI, so it is built once per
+machine. A library is loaded from there only if that directory and the file are this
+user's and writable by nobody else; otherwise it is compiled into a private temporary
+directory, removed once the library is loaded.
 Before it runs anything, its structs' sizes and field offsets (``pneusim_layout``) are
 compared with the ctypes mirrors here: a mismatch refuses the C loop with a warning
 naming the field. Without a compiler, with such a mismatch, or with
@@ -28,12 +29,12 @@ import os
 import shutil
 import subprocess
 import sys
-import tempfile
 import warnings
 from pathlib import Path
 
 import numpy as np
 
+from . import cache
 from .executor import PythonExecutor, fail
 from .plan import Get, Loop, Set
 
@@ -85,12 +86,6 @@ MIRRORS = {"Stepper": _Stepper, "Xfer": _Xfer, "Phase": _Phase, "Failure": _Fail
 TIMER = None
 
 
-def cache_dir() -> Path:
-    """Where the compiled loop (and extracted .ssp archives) are kept."""
-    return Path(os.environ.get("COSIM_CACHE",
-                               Path(tempfile.gettempdir()) / f"cosim-{os.getuid()}"))
-
-
 def library():
     """The loaded C loop, compiling it on first use; None if it cannot be had."""
     global _lib, _tried
@@ -103,11 +98,10 @@ def library():
     key = hashlib.sha256(source + " ".join(CFLAGS).encode()
                          + sys.implementation.cache_tag.encode()
                          + os.uname().machine.encode()).hexdigest()[:16]
-    so, private = cache_dir() / f"fastloop-{key}.so", False
-    if not _trusted(so):
-        so, private = _compile(so)
-        if so is None:
-            return None
+    made = cache.file(f"fastloop-{key}.so", _compile)
+    if made is None:
+        return None
+    so, private = made
     try:
         lib = ctypes.PyDLL(str(so))  # PyDLL: the GIL stays held (PythonFMU takes it anyway)
     except OSError:
@@ -157,48 +151,14 @@ def layout_mismatch(lib, mirrors=None) -> str | None:
     return None
 
 
-def owned_privately(path: Path) -> bool:
-    """Owned by this user and writable by nobody else."""
-    st = path.stat()
-    return st.st_uid == os.getuid() and not st.st_mode & 0o022
-
-
-def _trusted(so: Path) -> bool:
-    """A compiled loop there to load: present, and it and its directory private. A
-    cache that cannot even be looked into (``$COSIM_CACHE`` unreadable) is not."""
-    try:
-        return so.is_file() and owned_privately(so.parent) and owned_privately(so)
-    except OSError:
-        return False
-
-
-def _compile(so: Path):
-    """Compile the loop into ``so`` (or, where ``so``'s directory is not this user's
-    alone, into a private temporary one: a library in a directory others can write to
-    is code anyone may have put there). Returns ``(path, private)``, ``(None, False)``
-    if it cannot be compiled."""
+def _compile(so: Path) -> bool:
+    """Compile the loop into ``so``; False if it cannot be compiled."""
     cc = shutil.which(os.environ.get("CC", "gcc"))
     if cc is None:
-        return None, False
-    try:
-        so.parent.mkdir(mode=0o700, parents=True, exist_ok=True)
-        private = not owned_privately(so.parent)
-    except OSError:
-        private = True
-    if private:
-        so = Path(tempfile.mkdtemp(prefix="cosim-fastloop-")) / so.name
-    tmp = so.with_name(f"{so.name}.{os.getpid()}.tmp")
-    proc = subprocess.run([cc, *CFLAGS, "-o", str(tmp), str(SOURCE)],
+        return False
+    proc = subprocess.run([cc, *CFLAGS, "-o", str(so), str(SOURCE)],
                           capture_output=True, text=True)
-    if proc.returncode != 0:
-        if private:
-            shutil.rmtree(so.parent, ignore_errors=True)
-        else:
-            tmp.unlink(missing_ok=True)
-        return None, False
-    os.chmod(tmp, 0o755)  # whatever the umask: writable by this user only
-    os.replace(tmp, so)   # atomic: a concurrent process sees the whole library or none
-    return so, private
+    return proc.returncode == 0
 
 
 def _address(fn) -> int | None:

@@ -33,14 +33,10 @@ written for libcosim keep their steps.
 """
 from __future__ import annotations
 
-import atexit
 import dataclasses
 import difflib
 import hashlib
 import math
-import os
-import shutil
-import tempfile
 import zipfile
 from fractions import Fraction
 from functools import lru_cache
@@ -48,8 +44,8 @@ from pathlib import Path
 
 from lxml import etree
 
+from . import cache
 from .errors import SystemDescriptionError
-from .fastloop import cache_dir, owned_privately
 from .system import (BindingSource, Component, Connection, Connector, EnumerationItem,
                      LinearTransformation, System, Unit)
 
@@ -182,48 +178,22 @@ def _short(message: str) -> str:
 
 
 def _extract(archive: Path) -> Path:
-    """Extract an .ssp once into a cache directory named by its content hash.
-
-    The cache (``cosim.fastloop.cache_dir()``) is used only where it is this user's
-    alone: an extraction others could have written holds FMU binaries anyone may have
-    put there. Otherwise the archive is extracted into a new temporary directory.
-    """
+    """Extract an .ssp once, into the cache (:func:`cosim.cache.directory`: used only
+    where it is this user's alone, since the archive's FMU binaries get loaded) under
+    a name made of its content hash."""
     digest = hashlib.sha256(archive.read_bytes()).hexdigest()[:16]
-    cache = cache_dir()
-    target = cache / "ssp" / f"{archive.stem}-{digest}"
-    try:
-        _mkdir(cache)
-        private = owned_privately(cache) and owned_privately(_mkdir(cache / "ssp"))
-    except OSError:
-        private = False
-    if not private:
-        # a cache others can write to may hold FMUs anyone put there: extract afresh,
-        # into a directory of this process, removed when it exits
-        cache = Path(tempfile.mkdtemp(prefix="cosim-ssp-"))
-        atexit.register(shutil.rmtree, cache, True)
-        target = cache / "ssp" / f"{archive.stem}-{digest}"
-    elif (target / SSD_IN_SSP).is_file() and owned_privately(target):
-        return target
-    try:
-        with zipfile.ZipFile(archive) as zf:
-            if SSD_IN_SSP not in zf.namelist():
-                raise SystemDescriptionError(f"{archive}: SSP archive has no {SSD_IN_SSP}")
-            tmp = Path(tempfile.mkdtemp(prefix=".extract-", dir=_mkdir(cache / "ssp")))
-            zf.extractall(tmp)
-    except zipfile.BadZipFile:
-        raise SystemDescriptionError(f"{archive}: not an SSP archive (not a zip file)") from None
-    try:
-        tmp.rename(target)
-    except OSError:
-        if not ((target / SSD_IN_SSP).is_file() and owned_privately(target)):
-            return tmp           # the cached copy cannot be trusted: use this one
-        shutil.rmtree(tmp, ignore_errors=True)  # another process won the race: its copy
-    return target
 
+    def fill(where: Path) -> None:
+        try:
+            with zipfile.ZipFile(archive) as zf:
+                if SSD_IN_SSP not in zf.namelist():
+                    raise SystemDescriptionError(f"{archive}: SSP archive has no {SSD_IN_SSP}")
+                zf.extractall(where)
+        except zipfile.BadZipFile:
+            raise SystemDescriptionError(f"{archive}: not an SSP archive (not a zip file)") from None
 
-def _mkdir(path: Path) -> Path:
-    path.mkdir(mode=0o700, parents=True, exist_ok=True)
-    return path
+    return cache.directory("ssp", f"{archive.stem}-{digest}", fill,
+                           complete=lambda path: (path / SSD_IN_SSP).is_file())
 
 
 # -- SSD -> System ------------------------------------------------------------------
