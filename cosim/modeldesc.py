@@ -14,9 +14,7 @@ from functools import lru_cache
 from pathlib import Path
 
 from .errors import FmuLoadError
-from .system import Unit
-
-_BASE = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
+from .system import BASE_UNITS, Unit
 
 
 @dataclass(frozen=True)
@@ -169,7 +167,7 @@ def _unit(u) -> Unit:
     b = u.baseUnit
     if b is None:
         return Unit(u.name)
-    return Unit(u.name, tuple(int(getattr(b, k)) for k in _BASE), float(b.factor), float(b.offset))
+    return Unit(u.name, tuple(int(getattr(b, k)) for k in BASE_UNITS), float(b.factor), float(b.offset))
 
 
 def _feedthrough(md) -> dict[str, frozenset[str]]:

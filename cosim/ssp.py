@@ -3,7 +3,8 @@
 Every file is validated against the normative SSP 1.0 XSDs shipped with fmpy before it
 is interpreted, so a malformed file is refused with one line naming the file and the
 line the schema objects to. Writing is in :mod:`cosim.sspwrite`; :func:`write` is
-re-exported here so that ``cosim.ssp.read``/``cosim.ssp.write`` are the API.
+re-exported here so that ``cosim.ssp.read``/``cosim.ssp.write`` are the API. The
+namespaces and the validation both use are in :mod:`cosim.sspxml` (re-exported here).
 
 SSP 1.0 has no communication step. This project stores it in an annotation
 (``ssc:Annotation type="org.pneusim.cosim"``, namespace :data:`PC_NS`), which other
@@ -39,31 +40,18 @@ import hashlib
 import math
 import zipfile
 from fractions import Fraction
-from functools import lru_cache
 from pathlib import Path
 
 from lxml import etree
 
 from . import cache
 from .errors import SystemDescriptionError
-from .system import (BindingSource, Component, Connection, Connector, EnumerationItem,
-                     LinearTransformation, System, Unit)
+from .sspxml import (FMU_TYPE, NS, OSP_NS, OSP_TYPE, PC_NS, PC_TYPE, SSC_NS,  # noqa: F401
+                     SSD_IN_SSP, SSD_NS, SSM_NS, SSV_NS, validate)
+from .system import (BASE_UNITS, BindingSource, Component, Connection, Connector,
+                     EnumerationItem, LinearTransformation, System, Unit)
 
-SSD_NS = "http://ssp-standard.org/SSP1/SystemStructureDescription"
-SSC_NS = "http://ssp-standard.org/SSP1/SystemStructureCommon"
-SSV_NS = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
-SSM_NS = "http://ssp-standard.org/SSP1/SystemStructureParameterMapping"
-PC_NS = "http://pneusim.org/SSP1/cosim"
-OSP_NS = "http://opensimulationplatform.com/SSP/OSPAnnotations"
-PC_TYPE = "org.pneusim.cosim"
-OSP_TYPE = "com.opensimulationplatform"
-NS = {"ssd": SSD_NS, "ssc": SSC_NS, "ssv": SSV_NS, "ssm": SSM_NS, "pc": PC_NS,
-      "osp": OSP_NS}
-FMU_TYPE = "application/x-fmu-sharedlibrary"
-SSD_IN_SSP = "SystemStructure.ssd"
 TYPES = ("Real", "Integer", "Boolean", "String", "Enumeration", "Binary")
-_BASE = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
-_SCHEMA_DIR = Path(__import__("fmpy").__file__).parent / "ssp" / "schema"
 
 
 def read(path: str | Path, parameter_sets=()) -> System:
@@ -148,11 +136,6 @@ def _ssv_bindings(path) -> list:
 
 # -- XML and validation -------------------------------------------------------------
 
-@lru_cache(maxsize=None)
-def _schema(name: str) -> etree.XMLSchema:
-    return etree.XMLSchema(etree.parse(str(_SCHEMA_DIR / name)))
-
-
 def _parse(path: Path, schema: str) -> etree._Element:
     try:
         tree = etree.parse(str(path))
@@ -161,20 +144,6 @@ def _parse(path: Path, schema: str) -> etree._Element:
         raise SystemDescriptionError(f"{path}:{line}: not well-formed XML: {exc.msg}") from None
     validate(tree.getroot(), schema, path)
     return tree.getroot()
-
-
-def validate(root: etree._Element, schema: str, path: Path | str) -> None:
-    """Validate ``root`` against the SSP 1.0 XSD ``schema``; one-line error on failure."""
-    xsd = _schema(schema)
-    if not xsd.validate(root):
-        err = xsd.error_log.filter_from_errors()[0]
-        raise SystemDescriptionError(f"{path}:{err.line}: {_short(err.message)} ({schema})")
-
-
-def _short(message: str) -> str:
-    for prefix, uri in NS.items():
-        message = message.replace("{%s}" % uri, prefix + ":")
-    return " ".join(message.split())
 
 
 def _extract(archive: Path) -> Path:
@@ -240,7 +209,7 @@ def _number(el: etree._Element, attr: str, default=None, kind=float):
 
 def _unit(el: etree._Element) -> Unit:
     base = el.find("ssc:BaseUnit", NS)
-    return Unit(el.get("name"), tuple(_number(base, k, 0, int) for k in _BASE),
+    return Unit(el.get("name"), tuple(_number(base, k, 0, int) for k in BASE_UNITS),
                 _number(base, "factor", 1.0), _number(base, "offset", 0.0))
 
 

@@ -19,10 +19,8 @@ from pathlib import Path
 from lxml import etree
 
 from .errors import SystemDescriptionError, check_writable, writing
-from .ssp import NS, OSP_NS, OSP_TYPE, PC_NS, PC_TYPE, SSD_IN_SSP, validate
-from .system import Component, Connector, EnumerationItem, System
-
-_BASE = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
+from .sspxml import NS, OSP_NS, OSP_TYPE, PC_NS, PC_TYPE, SSD_IN_SSP, validate
+from .system import BASE_UNITS, Component, Connector, EnumerationItem, System
 
 
 def write(system: System, path: str | Path, *, parameter_set: str | None = None) -> Path:
@@ -176,7 +174,7 @@ def _root(system: System, sources: dict[str, str], parameter_set: str | None = N
         units = _e(root, "ssd:Units")
         for u in system.units.values():
             unit = _e(units, "ssc:Unit", name=u.name)
-            attrs = {b: e for b, e in zip(_BASE, u.exponents) if e}
+            attrs = {b: e for b, e in zip(BASE_UNITS, u.exponents) if e}
             if u.factor != 1.0:
                 attrs["factor"] = repr(float(u.factor))
             if u.offset != 0.0:

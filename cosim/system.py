@@ -29,12 +29,17 @@ class LinearTransformation:
     offset: float = 0.0
 
 
+#: the SI base units of SSP 1.0 and FMI 2.0 (``ssc:BaseUnit``, ``fmi2BaseUnit``
+#: attributes), in the order of :attr:`Unit.exponents`
+BASE_UNITS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
+
+
 @dataclass
 class Unit:
     """An SSP/FMI unit: ``value_SI = factor * value + offset`` with SI base-unit exponents."""
 
     name: str
-    exponents: tuple[int, int, int, int, int, int, int, int] = (0,) * 8  # kg m s A K mol cd rad
+    exponents: tuple[int, int, int, int, int, int, int, int] = (0,) * 8  # BASE_UNITS
     factor: float = 1.0
     offset: float = 0.0
 

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 from lxml import etree
 
-from cosim import inspect, ssp
+from cosim import inspect, ssp, sspxml
 from cosim.errors import SystemDescriptionError
 from cosim.system import System, Unit
 
@@ -190,7 +190,7 @@ EXAMPLE_NAMES = [f"{car}_{kind}" for car in ("quarter_car", "half_car")
 @pytest.mark.parametrize("name", EXAMPLE_NAMES)
 def test_example_valid_and_named_per_interfaces(name):
     path = EXAMPLES / f"{name}.ssd"
-    schema = etree.XMLSchema(etree.parse(str(ssp._SCHEMA_DIR / "SystemStructureDescription.xsd")))
+    schema = etree.XMLSchema(etree.parse(str(sspxml.SCHEMA_DIR / "SystemStructureDescription.xsd")))
     assert schema.validate(etree.parse(str(path))), schema.error_log
     s = ssp.read(path)
     table = QUARTER if name.startswith("quarter") else HALF
