@@ -1,7 +1,7 @@
 """The floor of any fmpy-based master: a hand-written fixed-step loop over the FMUs.
 
 Set-up reuses the project's SSP reader, connection resolver and dependency schedule
-(``cosim.ssp``, ``cosim.inspect``, ``cosim.graph``), so this loop does exactly the
+(``cosim.ssp``, ``cosim.resolve``, ``cosim.graph``), so this loop does exactly the
 master's work per step: the same micro-ticks, the same components stepping, the same
 batched gets and sets in the same order, the same recorded columns. What it leaves out
 is every layer of the master: per step it is a flat list of tuples, raw
@@ -46,10 +46,10 @@ class MinimalLoop:
     """The system of ``path`` set up for a fixed-step run with base step ``step`` (s)."""
 
     def __init__(self, path, step=None):
-        from cosim import graph, inspect, ssp
+        from cosim import graph, resolve, ssp
 
         self.system = ssp.read(path)
-        report = inspect.resolve(self.system)
+        report = resolve.resolve(self.system)
         report.raise_if_errors()
         self.models = report.models
         self.step = float(step if step is not None else self.system.step)

@@ -66,7 +66,7 @@ def save(system: System | str | Path, path: str | Path) -> Path:
 
     The inverse of :func:`load`. ``system`` may also be the path of an ``.ssd``/``.ssp``,
     which is loaded first (an ``.ssd`` to ``.ssp`` packs the FMUs). It writes the system
-    as it is; ``cosim export`` (:func:`cosim.inspect.export_ssp`) also checks an ``.ssd``
+    as it is; ``cosim export`` (:func:`cosim.resolve.export_ssp`) also checks an ``.ssd``
     against its FMUs and declares every connected variable's type and unit, which some
     other tools need.
     """
@@ -103,7 +103,7 @@ def simulate(system_or_path, stop=None, step=None, params=None, record=None,
     progress : bool
         A progress bar on stderr, shown only when stderr is a terminal.
     """
-    from . import inspect
+    from .resolve import resolve, variable_step_needs
 
     if isinstance(system_or_path, System):
         system = system_or_path
@@ -120,13 +120,13 @@ def simulate(system_or_path, stop=None, step=None, params=None, record=None,
         csv.check()  # the CSV and its sidecar: before the run, not after it
     identity = _identity(system_or_path, system)  # as given, before overrides and units
     system = copy.deepcopy(system)  # overrides must not leak into the caller's system
-    inspect.resolve(system, algorithm).raise_if_errors()  # missing FMUs etc. first
+    resolve(system, algorithm).raise_if_errors()  # missing FMUs etc. first
     _apply_params(system, params)
     start, stop, step = _times(system, start, stop, step)
-    report = inspect.resolve(system, algorithm)  # again: the overrides count as bindings
+    report = resolve(system, algorithm)  # again: the overrides count as bindings
     report.raise_if_errors()
     models = report.models
-    for w in report.warnings + inspect.variable_step_needs(system, models, start, stop, step):
+    for w in report.warnings + variable_step_needs(system, models, start, stop, step):
         warnings.warn(w, CosimWarning, stacklevel=2)
     parameters = {name: dict(comp.parameters) for name, comp in system.components.items()}
     recorded = _record_list(record, models)
@@ -195,10 +195,11 @@ def _apply_params(system: System, params: dict) -> None:
     """Merge ``component.variable = value`` overrides, typed as the FMU variable.
 
     An override of a variable that cannot be set (an output, a calculatedParameter, a
-    constant...; :func:`cosim.inspect.settable_refusal`) is refused here, before any FMU
+    constant...; :func:`cosim.bindings.settable_refusal`) is refused here, before any FMU
     is instantiated, instead of failing inside the FMU's ``fmi2Set*``.
     """
-    from . import inspect, modeldesc
+    from . import modeldesc
+    from .bindings import settable_refusal
 
     for name, value in params.items():
         comp_name, var = split_name(name)
@@ -208,7 +209,7 @@ def _apply_params(system: System, params: dict) -> None:
                                          f"(components: {', '.join(system.components)})")
         md = modeldesc.read(comp.path if comp.path is not None else comp.source)
         variable = md.variable(var, comp_name, wanted=("parameter", "input"))
-        refusal = inspect.settable_refusal(comp_name, variable, md)
+        refusal = settable_refusal(comp_name, variable, md)
         if refusal is not None:
             raise SystemDescriptionError(f"parameter override {name}={value}: {refusal}")
         comp.parameters[var] = _typed(variable, value, name)

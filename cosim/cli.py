@@ -16,6 +16,7 @@ import sys
 import warnings
 from pathlib import Path
 
+from .algorithm import ALGORITHMS
 from .errors import CosimError, SystemDescriptionError, check_writable, writing
 
 
@@ -58,13 +59,13 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--param", type=_param, action="append", default=[],
                      metavar="COMPONENT.VAR=VALUE")
     run.add_argument("--record", action="append", metavar="COMPONENT.VAR")
-    run.add_argument("--algorithm", choices=("gauss-seidel", "jacobi"), default="gauss-seidel")
+    run.add_argument("--algorithm", choices=ALGORITHMS, default=ALGORITHMS[0])
     run.add_argument("--plot", help="PNG of the recorded variables")
     info = sub.add_parser("info", help="describe an FMU or a system")
     info.add_argument("path")
     check = sub.add_parser("check", help="check a system against its FMUs")
     check.add_argument("system")
-    check.add_argument("--algorithm", choices=("gauss-seidel", "jacobi"), default="gauss-seidel")
+    check.add_argument("--algorithm", choices=ALGORITHMS, default=ALGORITHMS[0])
     export = sub.add_parser("export", help="write a system as an .ssp with its FMUs")
     export.add_argument("system")
     export.add_argument("--out", required=True)
@@ -160,7 +161,7 @@ def _plot(res, path, chosen) -> None:
 
 
 def _info(args) -> int:
-    from .inspect import info_text
+    from .text import info_text
 
     print(info_text(args.path))
     return 0
@@ -168,7 +169,8 @@ def _info(args) -> int:
 
 def _check(args) -> int:
     from .api import load
-    from .inspect import check_text, resolve
+    from .resolve import resolve
+    from .text import check_text
 
     report = resolve(load(args.system), args.algorithm)
     print(check_text(report))
@@ -179,7 +181,7 @@ def _check(args) -> int:
 
 
 def _export(args) -> int:
-    from .inspect import export_ssp
+    from .resolve import export_ssp
 
     check_writable(args.out)  # before reading the system
     if not args.out.lower().endswith(".ssp"):

@@ -5,7 +5,7 @@ Both standards define a unit by its exponents of the SI base units
 ``value_SI = factor * value + offset`` (SSP 1.0 ``ssc:BaseUnit``, FMI 2.0 §2.2.2
 ``BaseUnit``). Two units convert into each other exactly when their exponent vectors
 are equal. This module is the one place where unit conversion is computed; the system
-check (:mod:`cosim.inspect`) composes it with a connection's LinearTransformation.
+check (:mod:`cosim.resolve`) composes it with a connection's LinearTransformation.
 """
 from __future__ import annotations
 

@@ -124,17 +124,17 @@ def rerun(ssd, stop, overrides):
     bit, NaN included), the columns, and which executor ran."""
     import copy
 
-    from cosim import inspect
+    from cosim.resolve import resolve
     from cosim.algorithm import FixedStepAlgorithm
     from cosim.api import _apply_params, _Slaves
     from cosim.execution import Execution
     from cosim.observers import MemoryRecorder
 
     base = cosim.load(ssd)
-    inspect.resolve(base).raise_if_errors()
+    resolve(base).raise_if_errors()
     varied = copy.deepcopy(base)
     _apply_params(varied, overrides)
-    report = inspect.resolve(varied)
+    report = resolve(varied)
     models = report.models
 
     def parameters(system):

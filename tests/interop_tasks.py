@@ -265,5 +265,5 @@ def parameter_set_names(ssp: Path) -> set[str]:
 
 def export_ssp(ssd: str, out: str) -> str:
     """``cosim export`` in this process (run it fresh: it loads the FMUs' descriptions)."""
-    from cosim.inspect import export_ssp as export
+    from cosim.resolve import export_ssp as export
     return str(export(ssd, out).path)

@@ -1,4 +1,4 @@
-"""The system check (cosim/inspect.py): resolution, composition, refusals, reports.
+"""The system check (cosim/resolve.py, bindings.py, text.py): resolution, refusals, reports.
 
 ``resolve`` reads only model descriptions, so these tests use FMU archives that hold
 just a hand-written ``modelDescription.xml`` (fmpy reads them like any FMU).
@@ -12,7 +12,8 @@ from pathlib import Path
 import pytest
 
 import cosim
-from cosim import api, inspect, ssp
+from cosim import api, resolve, ssp
+from cosim.text import check_text, info_text
 from cosim.errors import FmuLoadError, IncompatibleConnectionError, SystemDescriptionError
 from cosim.system import System, Unit
 
@@ -76,7 +77,7 @@ def system(tmp_path, *connections, **kw):
 
 def test_unit_conversion_then_linear_transformation(fmus):
     # 50 mm -> 0.05 m (units first, SSP order), then 2 * 0.05 + 1 = 1.1
-    r = inspect.resolve(system(fmus, ("s.y_mm", "d.u_m"), factor=2.0, offset=1.0))
+    r = resolve.resolve(system(fmus, ("s.y_mm", "d.u_m"), factor=2.0, offset=1.0))
     r.raise_if_errors()
     (c,) = r.connections
     assert c.factor * 50.0 + c.offset == pytest.approx(1.1, rel=1e-14)
@@ -86,13 +87,13 @@ def test_unit_conversion_then_linear_transformation(fmus):
 
 def test_offset_unit_composed_with_transformation(fmus):
     # 20 degC -> 293.15 K, then 0.5 * 293.15 - 3 = 143.575
-    r = inspect.resolve(system(fmus, ("s.y_degC", "d.u_K"), factor=0.5, offset=-3.0))
+    r = resolve.resolve(system(fmus, ("s.y_degC", "d.u_K"), factor=0.5, offset=-3.0))
     (c,) = r.connections
     assert c.factor * 20.0 + c.offset == pytest.approx(143.575, rel=1e-14)
 
 
 def test_suppress_unit_conversion_leaves_only_the_transformation(fmus):
-    r = inspect.resolve(system(fmus, ("s.y_mm", "d.u_m"), factor=3.0, offset=0.5,
+    r = resolve.resolve(system(fmus, ("s.y_mm", "d.u_m"), factor=3.0, offset=0.5,
                                suppress_unit_conversion=True))
     (c,) = r.connections
     assert (c.factor, c.offset) == (3.0, 0.5)
@@ -103,7 +104,7 @@ def test_ssd_unit_definition_and_connector_unit_used_when_fmu_has_none(fmus):
     s.units["cm"] = Unit("cm", (0, 1, 0, 0, 0, 0, 0, 0), 0.01)
     from cosim.system import Connector
     s.components["s"].connectors["y_bare"] = Connector("y_bare", "output", "Real", "cm")
-    (c,) = inspect.resolve(s).connections
+    (c,) = resolve.resolve(s).connections
     assert c.factor == pytest.approx(0.01, rel=1e-15)
 
 
@@ -116,7 +117,7 @@ def test_ssd_unit_definition_and_connector_unit_used_when_fmu_has_none(fmus):
     ("s.y_N", "d.u_m", IncompatibleConnectionError, "incompatible units 'N'"),
 ])
 def test_refusals_name_the_connection(fmus, start, end, exc, pattern):
-    r = inspect.resolve(system(fmus, (start, end)))
+    r = resolve.resolve(system(fmus, (start, end)))
     assert len(r.errors) == 1 and pattern in r.errors[0]
     assert f"{start} -> {end}" in r.errors[0] and "\n" not in r.errors[0]
     with pytest.raises(exc):
@@ -124,7 +125,7 @@ def test_refusals_name_the_connection(fmus, start, end, exc, pattern):
 
 
 def test_two_sources_into_one_input_refused(fmus):
-    r = inspect.resolve(system(fmus, ("s.y_mm", "d.u_m"), ("s.y_bare", "d.u_m")))
+    r = resolve.resolve(system(fmus, ("s.y_mm", "d.u_m"), ("s.y_bare", "d.u_m")))
     assert len(r.errors) == 1 and "d.u_m has two sources" in r.errors[0]
     with pytest.raises(IncompatibleConnectionError):
         r.raise_if_errors()
@@ -137,7 +138,7 @@ def test_missing_fmu_under_build_fmus_says_run_cosim_build(tmp_path, made):
         (tmp_path / "build" / "fmus").mkdir(parents=True)
     s = System("t", source_file=tmp_path / "examples" / "x.ssd")
     s.add_component("road", "../build/fmus/Road.fmu")
-    r = inspect.resolve(s)
+    r = resolve.resolve(s)
     assert len(r.errors) == 1 and r.errors[0].endswith("run `pneusim build` first")
     assert "component 'road'" in r.errors[0]
     with pytest.raises(FmuLoadError):
@@ -160,7 +161,7 @@ def test_misspelt_fmu_source_gets_the_closest_fmus_and_one_error(tmp_path):
     s.connect("road.z_r", "tyre.z_r")
     s.connect("tyre.F", "tyre2.z_r")
     s.connect("road.z_r", "tyre2.z_r")
-    r = inspect.resolve(s)
+    r = resolve.resolve(s)
     assert r.errors == [
         f"component 'tyre' in {tmp_path / 'examples' / 'x.ssd'}: FMU ../build/fmus/Tyer.fmu "
         "not found; closest in ../build/fmus: 'Tyre.fmu'",
@@ -176,7 +177,7 @@ def test_fmu_missing_from_an_ssp_names_the_archive_and_the_member(fmus, tmp_path
         for item in src.infolist():
             if item.filename != "resources/D.fmu":
                 dst.writestr(item, src.read(item))
-    r = inspect.resolve(ssp.read(gutted))
+    r = resolve.resolve(ssp.read(gutted))
     assert r.errors == [f"component 'd' in {gutted}: FMU resources/D.fmu is not in the archive; "
                         "it holds: resources/S.fmu"]
     with pytest.raises(FmuLoadError, match="gutted.ssp: FMU resources/D.fmu"):
@@ -187,17 +188,17 @@ def test_binding_error_in_an_ssp_names_the_archive_not_its_extraction(fmus, tmp_
     s = system(fmus)
     s.components["d"].parameters["kk"] = 1.0
     archive = ssp.write(s, tmp_path / "t.ssp")
-    (error,) = inspect.resolve(ssp.read(archive)).errors
+    (error,) = resolve.resolve(ssp.read(archive)).errors
     assert re.match(rf"parameter binding in {re.escape(str(archive))}/SystemStructure.ssd:\d+: d.kk: ",
                     error), error
 
 
 def test_unconnected_input_warns_unless_bound(fmus):
     s = system(fmus, ("s.y_mm", "d.u_m"))
-    warned = {w.split()[1] for w in inspect.resolve(s).warnings}
+    warned = {w.split()[1] for w in resolve.resolve(s).warnings}
     assert warned == {"s.u_s", "d.u_K", "d.u_bare", "d.u_int"}
     s.components["d"].parameters.update(u_K=300.0, u_bare=0.0, u_int=0)
-    warned = {w.split()[1] for w in inspect.resolve(s).warnings}
+    warned = {w.split()[1] for w in resolve.resolve(s).warnings}
     assert warned == {"s.u_s"}
 
 
@@ -205,13 +206,13 @@ def test_parameter_with_unit_converted_into_fmu_unit(fmus):
     s = system(fmus)
     s.components["d"].parameters["k"] = 250.0
     s.components["d"].parameter_units["k"] = "mm"
-    assert inspect.resolve(s).ok
+    assert resolve.resolve(s).ok
     assert s.components["d"].parameters["k"] == pytest.approx(0.25, rel=1e-15)
 
 
 def test_check_text_lists_conversion_and_capabilities(fmus):
-    r = inspect.resolve(system(fmus, ("s.y_mm", "d.u_m")))
-    text = inspect.check_text(r)
+    r = resolve.resolve(system(fmus, ("s.y_mm", "d.u_m")))
+    text = check_text(r)
     assert "s.y_mm -> d.u_m  output -> input  Real  mm -> m" in text
     assert "x 0.001" in text
     assert "canHandleVariableCommunicationStepSize yes" in text
@@ -240,7 +241,7 @@ def test_a_shortened_last_step_needs_variable_steps(tmp_path, stop, rate, short,
     make_fmu(tmp_path / "F.fmu", "F", [("y", "output", "Real", None, None)], can_vary=False)
     s = System("v", start_time=0.0, stop_time=stop, step=1e-3)
     s.add_component("f", str(tmp_path / "F.fmu"), rate=rate)
-    text = inspect.check_text(inspect.resolve(s))
+    text = check_text(resolve.resolve(s))
     assert ("(needed: its last step is shortened to the stop time)" in text) == short
     needs = _variable_step_warnings(s)
     assert len(needs) == short
@@ -250,7 +251,7 @@ def test_a_shortened_last_step_needs_variable_steps(tmp_path, stop, rate, short,
 
 
 def test_info_text_of_fmu_lists_variables(fmus):
-    text = inspect.info_text(fmus / "S.fmu")
+    text = info_text(fmus / "S.fmu")
     (row,) = [line.split() for line in text.splitlines() if line.split()[:1] == ["y_mm"]]
     assert row[1:4] == ["output", "Real", "mm"]
     assert "canGetAndSetFMUstate: no" in text
@@ -260,7 +261,7 @@ def test_export_ssp_is_read_by_fmpy_with_fmus_inside(fmus, tmp_path):
     from fmpy.ssp.ssd import read_ssd
 
     ssd = ssp.write(system(fmus, ("s.y_mm", "d.u_m"), factor=2.0), tmp_path / "sys" / "t.ssd")
-    out, _ = inspect.export_ssp(ssd, tmp_path / "t.ssp")
+    out, _ = resolve.export_ssp(ssd, tmp_path / "t.ssp")
     with zipfile.ZipFile(out) as zf:
         assert sorted(zf.namelist()) == ["SystemStructure.ssd", "resources/D.fmu", "resources/S.fmu"]
     theirs = read_ssd(str(out), validate=True)  # fmpy's own reader and validation
@@ -270,7 +271,7 @@ def test_export_ssp_is_read_by_fmpy_with_fmus_inside(fmus, tmp_path):
         ("s", "y_mm", "d", "u_m")
     again = ssp.read(out)
     assert again.components["s"].connectors["y_mm"].unit == "mm" and "mm" in again.units
-    assert inspect.resolve(again).connections[0].factor == pytest.approx(0.002)
+    assert resolve.resolve(again).connections[0].factor == pytest.approx(0.002)
 
 
 # -- what can be given a value: bindings, overrides; misspelt names -----------------
@@ -313,14 +314,14 @@ NOT_SETTABLE = [("y", "an output", 'causality="output" variability="continuous"'
 @pytest.mark.parametrize("name, what, attrs", NOT_SETTABLE)
 def test_binding_of_a_variable_that_cannot_be_set_is_refused(settable, name, what, attrs):
     settable.components["p"].parameters[name] = 1.0
-    r = inspect.resolve(settable)
+    r = resolve.resolve(settable)
     assert len(r.errors) == 1 and "\n" not in r.errors[0]
     assert r.errors[0].startswith(f"parameter binding: p.{name} is {what}")
     assert attrs in r.errors[0]
     assert r.errors[0].endswith("only parameters and inputs can be given values; those of p: k, u")
     with pytest.raises(SystemDescriptionError):
         r.raise_if_errors()
-    assert f"error: parameter binding: p.{name}" in inspect.check_text(r)
+    assert f"error: parameter binding: p.{name}" in check_text(r)
 
 
 @pytest.mark.parametrize("name, what, attrs", NOT_SETTABLE)
@@ -339,7 +340,7 @@ def test_binding_of_an_output_in_an_ssd_is_refused_naming_the_file(
     settable.components["p"].parameters["y"] = 1.0
     ssd = ssp.write(settable, tmp_path / "bound.ssd")
     line = next(n for n, text in enumerate(ssd.read_text().splitlines(), 1) if 'name="y"' in text)
-    r = inspect.resolve(ssp.read(ssd))
+    r = resolve.resolve(ssp.read(ssd))
     assert r.errors == [f"parameter binding in {ssd.resolve()}:{line}: p.y is an output "
                         '(causality="output" variability="continuous" initial="calculated"): '
                         "only parameters and inputs can be given values; those of p: k, u"]
@@ -373,7 +374,7 @@ def test_override_of_our_fmus_output_or_calculated_parameter_refused(
                           "its inputs: u_bare, u_int, u_K, u_m"]),
 ])
 def test_misspelt_connection_end_gets_the_closest_names(fmus, start, end, fragments):
-    r = inspect.resolve(system(fmus, (start, end)))
+    r = resolve.resolve(system(fmus, (start, end)))
     assert len(r.errors) == 1 and "\n" not in r.errors[0]
     for fragment in fragments:
         assert fragment in r.errors[0]
@@ -383,7 +384,7 @@ def test_misspelt_binding_is_refused_with_the_closest_names(fmus, no_instantiati
     # an error, as a binding of an output is: the run would otherwise use the default
     s = system(fmus)
     s.components["d"].parameters["kk"] = 1.0
-    r = inspect.resolve(s)
+    r = resolve.resolve(s)
     assert r.errors == ["parameter binding: d.kk: FMU D.fmu has no variable 'kk'; closest: 'k'; "
                         "its parameters and inputs: k, u_bare, u_int, u_K, u_m"]
     assert not [w for w in r.warnings if w.startswith("parameter")]
@@ -418,7 +419,7 @@ def typed(tmp_path):
 def test_binding_of_the_wrong_type_is_refused_in_the_check(typed, tmp_path, name, value, ssv, fmi):
     typed.components["t"].parameters[name] = value
     ssd = ssp.write(typed, tmp_path / "typed.ssd")
-    r = inspect.resolve(ssp.read(ssd))
+    r = resolve.resolve(ssp.read(ssd))
     line = next(n for n, text in enumerate(ssd.read_text().splitlines(), 1)
                 if f'name="{name}"' in text)
     assert r.errors == [f"parameter binding in {ssd.resolve()}:{line}: t.{name} is bound to {ssv}, but "
@@ -427,7 +428,7 @@ def test_binding_of_the_wrong_type_is_refused_in_the_check(typed, tmp_path, name
 
 def test_integer_binding_of_a_real_is_the_same_number(typed):
     typed.components["t"].parameters.update(r=3, i=4, b=True, kind="bump")
-    r = inspect.resolve(typed)
+    r = resolve.resolve(typed)
     assert r.ok, r.errors
     assert typed.components["t"].parameters == {"r": 3.0, "i": 4, "b": True, "kind": "bump"}
     assert type(typed.components["t"].parameters["r"]) is float

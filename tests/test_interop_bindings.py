@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 import cosim
-from cosim import inspect, ssp
+from cosim import resolve, ssp
 from cosim.errors import SystemDescriptionError
 from tests import cfmu
 
@@ -155,7 +155,7 @@ def test_a_binding_naming_no_variable_names_its_file_and_the_closest(kit, tmp_pa
         '<ssd:ParameterBindings><ssd:ParameterBinding source="gain.ssv" prefix="gain."/>'
         '</ssd:ParameterBindings>'))
     path = write(tmp_path, body, {"gain.ssv": ssv("gain", real("a", 3.0), real("slop", 1))})
-    report = inspect.resolve(ssp.read(path))
+    report = resolve.resolve(ssp.read(path))
     assert report.errors == [
         f"parameter binding in {tmp_path / 'gain.ssv'}:4: gain.slop: FMU Block.fmu has no "
         "variable 'slop'; closest: 'slope'; its parameters and inputs: a, b, slope, u"]
@@ -194,10 +194,10 @@ def test_units_first_then_the_mapping_transformation(tmp_path):
 <ssd:Units><ssc:Unit name="mm"><ssc:BaseUnit m="1" factor="0.001"/></ssc:Unit></ssd:Units>
 ''', {"k.ssv": ssv("k", real("k_mm", 250.0, "mm")), "k.ssm": ssm(mapping)})
         system = ssp.read(path)
-        report = inspect.resolve(system)
+        report = resolve.resolve(system)
         assert report.ok, report.errors
         results[suppress] = system.components["d"].parameters["k"]
-        inspect.resolve(system)   # a second check applies nothing again
+        resolve.resolve(system)   # a second check applies nothing again
         assert system.components["d"].parameters["k"] == results[suppress]
     assert results == {"false": pytest.approx(1.5), "true": 501.0}
 
@@ -225,7 +225,7 @@ def test_an_enumeration_bound_by_item_name(kit, tmp_path):
         res = cosim.simulate(enumeration(tmp_path, kit["Labeller"], item, mapped),
                              stop=0.2, step=0.1, record=["lab.y"])
         np.testing.assert_array_equal(res["lab.y"], 4 + 10 * mode)
-    report = inspect.resolve(ssp.read(enumeration(tmp_path, kit["Labeller"], "hgih")))
+    report = resolve.resolve(ssp.read(enumeration(tmp_path, kit["Labeller"], "hgih")))
     (error,) = report.errors
     assert error.endswith(": lab.u_mode: 'hgih' is no item of its enumeration "
                           "(off=1, low=2, high=3); closest: 'high'")

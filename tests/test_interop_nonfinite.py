@@ -12,7 +12,7 @@ import math
 import pytest
 
 import cosim
-from cosim import inspect, ssp
+from cosim import resolve, ssp
 from cosim.errors import SystemDescriptionError
 from cosim.system import System
 from tests import cfmu
@@ -42,7 +42,7 @@ def test_an_override_that_is_no_finite_number_is_refused(kit, text):
 
 @pytest.mark.parametrize("value", [math.inf, -math.inf, math.nan, 1e308 * 10])
 def test_a_value_set_in_code_that_is_no_finite_number_is_refused(kit, value):
-    report = inspect.resolve(one(kit["Block"], slope=value))
+    report = resolve.resolve(one(kit["Block"], slope=value))
     assert report.errors == [f"parameter binding: b.slope = {value!r} is not a finite number"]
 
 
@@ -61,7 +61,7 @@ def test_an_ssv_value_that_overflows_is_refused_naming_the_file(kit, tmp_path):
 
 @pytest.mark.parametrize("value", [2**31, -2**31 - 1, 10**20])
 def test_an_integer_outside_a_c_int_is_refused(kit, value):
-    report = inspect.resolve(one(kit["Clamp"], count=value))
+    report = resolve.resolve(one(kit["Clamp"], count=value))
     assert report.errors == [f"parameter binding: b.count = {value} is out of the range of an "
                              "fmi2Integer (-2147483648..2147483647)"]
-    assert inspect.resolve(one(kit["Clamp"], count=2**31 - 1)).ok
+    assert resolve.resolve(one(kit["Clamp"], count=2**31 - 1)).ok

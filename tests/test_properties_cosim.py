@@ -27,7 +27,7 @@ from hypothesis import assume, event, given, settings
 from hypothesis import strategies as st
 from lxml import etree
 
-from cosim import inspect, ssp, sspwrite, units
+from cosim import resolve, ssp, sspwrite, units
 from cosim.algorithm import FixedStepAlgorithm, shortened_last_step
 from cosim.cli import _param
 from cosim.errors import CosimError, IncompatibleConnectionError, SystemDescriptionError
@@ -406,7 +406,7 @@ def test_different_exponents_are_refused_naming_both_units(ea, eb, fa, oa, fb, o
        st.booleans())
 def test_a_unit_of_factor_zero_or_not_finite_is_refused_naming_it(pair, factor, first):
     """A BaseUnit factor of 0 (the XSD allows it) once made the conversion divide by
-    zero, which escaped inspect.resolve and `cosim check`; now it is refused, as is an
+    zero, which escaped resolve.resolve and `cosim check`; now it is refused, as is an
     infinite or NaN factor, on either side of a connection."""
     a, b = pair
     bad = Unit("bad", a.exponents, factor, b.offset)
@@ -460,7 +460,7 @@ def test_a_connection_applies_its_linear_transformation_after_the_unit_conversio
     system, _ = _read_or_refuse(text)
     assert system is not None
     models = {"p": _md("P", {"y": "output"}), "q": _md("Q", {"u": "input"})}
-    resolved, _row = inspect._resolve_one(system.connections[0], system, models)
+    resolved, _row = resolve._resolve_one(system.connections[0], system, models)
     got = resolved.factor * x + resolved.offset
     # SSP 1.0: the unit conversion (value in b with the same SI value), then end = k w + c
     w = x if suppress else (si(a, x) - Fraction(b.offset)) / Fraction(b.factor)

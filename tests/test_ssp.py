@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 from lxml import etree
 
-from cosim import inspect, ssp, sspxml
+from cosim import resolve, ssp, sspxml
 from cosim.errors import SystemDescriptionError
 from cosim.system import System, Unit
 
@@ -217,7 +217,7 @@ def test_example_resolves_against_built_fmus(name):
     s = ssp.read(EXAMPLES / f"{name}.ssd")
     if not all(c.path.is_file() for c in s.components.values()):
         pytest.skip("FMUs not built (run `pneusim build`)")
-    report = inspect.resolve(s)
+    report = resolve.resolve(s)
     assert report.errors == []
     assert not [w for w in report.warnings if w.startswith("input")]
 

@@ -7,28 +7,24 @@ the unit conversion from the start unit to the end unit, then the SSP
 LinearTransformation (SSP 1.0: "performed in addition to any unit conversions";
 ``suppressUnitConversion`` leaves only the transformation). The engine calls
 :func:`resolve` before every run, so this is the one place conversions are decided.
-The same module gives the texts of ``cosim info`` and ``cosim check`` and
-``cosim export`` (:func:`export_ssp`).
+What a parameter binding may set, and with what, is :mod:`cosim.bindings`;
+:func:`export_ssp` (``cosim export``) writes a checked system with every connector
+declared in full; the texts of ``cosim info`` and ``cosim check`` are :mod:`cosim.text`.
 """
 from __future__ import annotations
 
-import dataclasses
 import difflib
-import math
-import numbers
 import urllib.parse
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import NamedTuple
 
-import numpy as np
-
 from . import modeldesc, units
+from .algorithm import ALGORITHMS
+from .bindings import check_parameters
 from .errors import CosimError, FmuLoadError, IncompatibleConnectionError, SystemDescriptionError
-from .system import (Component, Connection, Connector, EnumerationItem, ResolvedConnection,
-                     System, source_scheme)
-
-ALGORITHMS = ("gauss-seidel", "jacobi")
+from .system import (Component, Connection, Connector, ResolvedConnection, System,
+                     source_scheme)
 
 
 @dataclass
@@ -87,7 +83,7 @@ def resolve(system: System, algorithm: str = "gauss-seidel") -> CheckReport:
         if md is not None:
             report.models[comp.name] = md
             _check_connectors(comp, md, report)
-            _check_parameters(comp, md, system, report)
+            check_parameters(comp, md, system, report)
     sources: dict[tuple[str, str], Connection] = {}
     unread = {name for name in system.components if name not in report.models}
     for conn in system.connections:
@@ -215,172 +211,6 @@ def _check_connectors(comp: Component, md, report: CheckReport) -> None:
                 "make them equal or drop the connector's unit"))
 
 
-#: what a variable of each causality is, for a refusal to set it
-_NOT_SETTABLE = {
-    "output": "an output",
-    "calculatedParameter": "a calculatedParameter, computed by the FMU from its parameters",
-    "local": "a local variable",
-    "independent": "the independent variable, time",
-}
-
-
-def settable_refusal(component: str, var, md) -> str | None:
-    """Why ``var`` cannot be given a value by a parameter binding or override, or None.
-
-    FMI 2.0 (§3.2.3, the state machine of a co-simulation slave) lets a master call
-    ``fmi2Set*`` before ``fmi2ExitInitializationMode`` on variables with
-    ``variability != constant`` and ``initial`` exact or approx, and on inputs; a binding
-    (SSP 1.0 ``ssd:ParameterBinding``) or a ``--param`` is meant to *hold*, which is
-    true of parameters (fixed or tunable, ``initial="exact"``) and inputs only. An output
-    or local with ``initial`` exact/approx would take the value as a start or a guess
-    that the FMU's own equations then replace (and FMUs built on PythonFMU here refuse
-    it outright), a calculatedParameter or ``calculated`` variable is computed by the
-    FMU, and a constant or the independent variable can never be set.
-    """
-    if var.causality in ("parameter", "input") and var.variability != "constant":
-        return None
-    what = "a constant" if var.variability == "constant" else \
-        _NOT_SETTABLE.get(var.causality, f"a {var.causality} variable")
-    settable = sorted((v.name for v in md.variables.values()
-                       if v.causality in ("parameter", "input") and v.variability != "constant"),
-                      key=str.lower)
-    instead = f"; those of {component}: {modeldesc.listing(settable)}" if settable else \
-        f"; {component} has none"
-    detail = f'causality="{var.causality}" variability="{var.variability}"' + \
-        (f' initial="{var.initial}"' if var.initial else "")
-    return (f"{component}.{var.name} is {what} ({detail}): only parameters and inputs "
-            f"can be given values{instead}")
-
-
-def _ssv_type(value) -> str | None:
-    """The SSV type of a bound value, by its Python type (:func:`cosim.ssp.read` gives
-    ssv:Real a float, ssv:Integer an int, ssv:Boolean a bool, ssv:String a str,
-    ssv:Enumeration an :class:`~cosim.system.EnumerationItem`)."""
-    if isinstance(value, EnumerationItem):
-        return "Enumeration"
-    if isinstance(value, (bool, np.bool_)):
-        return "Boolean"
-    if isinstance(value, numbers.Integral):
-        return "Integer"
-    if isinstance(value, numbers.Real):
-        return "Real"
-    if isinstance(value, str):
-        return "String"
-    return None
-
-
-def _ssv_text(value) -> str:
-    """A bound value as SSV writes it: ``true``, ``1.5``, ``'bump'``."""
-    if isinstance(value, (bool, np.bool_)):
-        return "true" if value else "false"
-    return repr(value) if isinstance(value, str) else str(value)
-
-
-#: FMU variable type -> the SSV value types a binding of it may have. FMI 2.0 sets each
-#: type with its own fmi2Set* and converts nothing; an ssv:Integer on a Real is taken
-#: as the same number (exact, as SSP 1.0's own Integer-to-Real connections are), and
-#: an Enumeration is set with fmi2SetInteger, so an ssv:Integer binds it as well as an
-#: ssv:Enumeration (an item name). Everything else, Real to Integer included (it would
-#: have to round), is a mismatch.
-BINDABLE = {"Real": ("Real", "Integer"), "Integer": ("Integer",),
-            "Enumeration": ("Enumeration", "Integer"), "Boolean": ("Boolean",),
-            "String": ("String",)}
-#: the range of an fmi2Integer (a C int)
-INT_MIN, INT_MAX = -2**31, 2**31 - 1
-
-
-def binding_label(comp: Component, name: str, system: System) -> str:
-    """How a message names the bound value ``comp.name``: ``parameter binding in
-    FILE:LINE`` (its source), ``parameter override NAME=VALUE``, or, for a value set in
-    code, ``parameter binding`` in the system's file if it has one."""
-    source = comp.parameter_sources.get(name)
-    if source is None:
-        return "parameter binding" + (f" in {system.origin}" if system.origin else "")
-    return f"parameter {'override' if source.override else 'binding in'} {source.where}"
-
-
-def _check_parameters(comp: Component, md, system: System, report: CheckReport) -> None:
-    for name in list(comp.parameters):
-        label = binding_label(comp, name, system)
-        var = md.variables.get(name)
-        if var is None:
-            report.error(SystemDescriptionError(
-                f"{label}: {comp.name}.{name}: FMU {md.path.name} "
-                f"{md.no_variable(name, ('parameter', 'input'))}"))
-            continue
-        refusal = settable_refusal(comp.name, var, md)
-        if refusal is not None:
-            report.error(SystemDescriptionError(f"{label}: {refusal}"))
-            continue
-        try:
-            comp.parameters[name] = _bound_value(comp, name, var, md, system)
-        except CosimError as exc:
-            report.error(type(exc)(f"{label}: {exc}"))
-
-
-def _bound_value(comp: Component, name: str, var, md, system: System):
-    """The value bound to ``var`` as the FMU takes it: of its type, in its unit, the
-    mapping's transformation applied, a finite number in range. The unit and the
-    transformation are consumed (dropped from ``comp``), so a second check of the same
-    system does not apply them again."""
-    value = comp.parameters[name]
-    given = _ssv_type(value)
-    if given is not None and given not in BINDABLE.get(var.type, (given,)):
-        raise SystemDescriptionError(
-            f"{comp.name}.{name} is bound to ssv:{given} value {_ssv_text(value)}, but the "
-            f"FMU variable ({md.path.name}) is of type {var.type}; bind it as "
-            f"ssv:{BINDABLE[var.type][0]}")
-    if given == "Enumeration":
-        value = _item_value(comp.name, var, value)
-    if given == "Integer" and var.type == "Real":
-        value = float(value)
-    source = comp.parameter_sources.get(name)
-    unit = comp.parameter_units.pop(name, None)
-    if unit and var.type == "Real" and not (source and source.suppress_unit_conversion):
-        f, o = units.conversion(unit, units.lookup(unit, system.units, md.units),
-                                var.unit, units.lookup(var.unit, system.units, md.units),
-                                f"parameter {comp.name}.{name}")
-        value = f * value + o
-    if source is not None and source.transformation is not None:
-        if var.type != "Real":
-            raise SystemDescriptionError(
-                f"{comp.name}.{name}: a LinearTransformation needs a Real variable, "
-                f"not {var.type}")
-        lt = source.transformation
-        value = lt.factor * value + lt.offset
-        comp.parameter_sources[name] = dataclasses.replace(source, transformation=None)
-    _check_number(comp.name, var, value)
-    return value
-
-
-def _item_value(component: str, var, item: str) -> int:
-    """The integer of the enumeration item named ``item`` in ``var``'s type."""
-    items = var.items or {}
-    if item in items:
-        return items[item]
-    close = difflib.get_close_matches(item, list(items), n=3, cutoff=0.6)
-    known = ", ".join(f"{k}={v}" for k, v in items.items())
-    hint = f"; closest: {', '.join(map(repr, close))}" if close else ""
-    raise SystemDescriptionError(
-        f"{component}.{var.name}: {item!r} is no item of its enumeration "
-        f"({known or 'the FMU lists none'}){hint}")
-
-
-def _check_number(component: str, var, value) -> None:
-    """Refuse a value no FMU can take: a Real that is not finite (``1e400`` reads as
-    inf), an Integer outside a C int, an Enumeration value that is no item."""
-    if var.type == "Real" and not math.isfinite(value):
-        raise SystemDescriptionError(f"{component}.{var.name} = {value!r} is not a finite "
-                                     "number")
-    if var.type in ("Integer", "Enumeration") and not INT_MIN <= value <= INT_MAX:
-        raise SystemDescriptionError(f"{component}.{var.name} = {value} is out of the "
-                                     f"range of an fmi2Integer ({INT_MIN}..{INT_MAX})")
-    if var.type == "Enumeration" and var.items and value not in var.items.values():
-        known = ", ".join(f"{k}={v}" for k, v in var.items.items())
-        raise SystemDescriptionError(f"{component}.{var.name} = {value} is no item of its "
-                                     f"enumeration ({known})")
-
-
 # -- connections --------------------------------------------------------------------
 
 def _endpoint(end: tuple[str, str], conn: Connection, system: System, models: dict,
@@ -457,60 +287,7 @@ def _warn_unconnected(system: System, report: CheckReport, sources: dict) -> Non
                     f"binding; its start value {var.start} is used")
 
 
-# -- cosim info | check | export ---------------------------------------------------
-
-def info_text(path: str | Path) -> str:
-    """``cosim info``: an FMU's variables, or a system's components and connections."""
-    path = Path(path)
-    if path.suffix.lower() == ".fmu":
-        return _fmu_info(modeldesc.read(path))
-    from . import ssp
-
-    system = ssp.read(path)
-    lines = [f"system {system.name} ({path})",
-             f"  start {system.start_time:g} s, stop {_opt(system.stop_time)} s, "
-             f"base step {_opt(system.step)} s", "components:"]
-    for c in system.components.values():
-        params = ", ".join(f"{k}={v!r}" for k, v in c.parameters.items())
-        lines.append(f"  {c.name:<14} {c.source}  rate {c.rate}" + (f"  [{params}]" if params else ""))
-    lines.append("connections:")
-    for conn in system.connections:
-        extra = []
-        if conn.transformation is not None:
-            extra.append(f"x {conn.transformation.factor:g} {conn.transformation.offset:+g}")
-        if conn.suppress_unit_conversion:
-            extra.append("no unit conversion")
-        lines.append(f"  {conn}" + (f"  ({', '.join(extra)})" if extra else ""))
-    return "\n".join(lines)
-
-
-def _fmu_info(md) -> str:
-    lines = [f"FMU {md.model_name} ({md.path.name}), FMI {md.fmi_version} co-simulation",
-             f"  canHandleVariableCommunicationStepSize: {_yn(md.can_handle_variable_step)}",
-             f"  canGetAndSetFMUstate: {_yn(md.can_get_and_set_state)}",
-             f"  default step {_opt(md.default_step)} s, stop {_opt(md.default_stop)} s",
-             f"  {'variable':<24} {'causality':<20} {'type':<8} {'unit':<8} start"]
-    for v in sorted(md.variables.values(), key=lambda v: (v.causality, v.name)):
-        lines.append(f"  {v.name:<24} {v.causality:<20} {v.type:<8} {v.unit or '-':<8} "
-                     f"{'-' if v.start is None else v.start}")
-    return "\n".join(lines)
-
-
-def check_text(report: CheckReport) -> str:
-    """``cosim check``: every connection with causality, type, units and the conversion
-    applied; the capability flags the algorithm needs; then warnings and errors."""
-    head = ("connection", "causality", "type", "units", "applied")
-    rows = [head] + report.rows
-    widths = [max(len(r[i]) for r in rows) for i in range(4)]
-    lines = [f"system {report.system.name}: {len(report.connections)} connections, "
-             f"algorithm {report.algorithm}"]
-    lines += ["  " + "  ".join(r[i].ljust(widths[i]) for i in range(4)) + "  " + r[4] for r in rows]
-    lines += _capabilities(report)
-    lines += [f"warning: {w}" for w in report.warnings]
-    lines += [f"error: {e}" for e in report.errors]
-    lines.append("OK" if report.ok else f"{len(report.errors)} error(s)")
-    return "\n".join(lines)
-
+# -- what a run needs of the FMUs, and the export ------------------------------------
 
 def variable_step_needs(system: System, models: dict, start=None, stop=None, step=None) -> list[str]:
     """Why a component would be stepped with a step it did not declare it can take.
@@ -522,7 +299,7 @@ def variable_step_needs(system: System, models: dict, start=None, stop=None, ste
     One message per such component, for the run from ``start`` to ``stop`` at ``step``
     (the system's DefaultExperiment where not given).
     """
-    short = _shortened(system, start, stop, step)
+    short = shortened(system, start, stop, step)
     stop = system.stop_time if stop is None else stop
     step = system.step if step is None else step
     return [f"component {name!r}: FMU {models[name].path.name} does not declare "
@@ -533,7 +310,7 @@ def variable_step_needs(system: System, models: dict, start=None, stop=None, ste
             if name in models and not models[name].can_handle_variable_step]
 
 
-def _shortened(system: System, start=None, stop=None, step=None) -> dict:
+def shortened(system: System, start=None, stop=None, step=None) -> dict:
     """:func:`cosim.algorithm.shortened_last_step` of a run of ``system`` (its
     DefaultExperiment where not given); empty where the run is not defined."""
     from .algorithm import shortened_last_step
@@ -545,26 +322,6 @@ def _shortened(system: System, start=None, stop=None, step=None) -> dict:
         return {}
     return shortened_last_step({n: c.rate for n, c in system.components.items()},
                                start, stop, step)
-
-
-def _capabilities(report: CheckReport) -> list[str]:
-    """What the algorithm needs of each FMU, and what it does without it."""
-    system = report.system
-    short = _shortened(system)
-    lines = ["capabilities:"]
-    for name, md in report.models.items():
-        rate = system.components[name].rate
-        var = _yn(md.can_handle_variable_step)
-        need = " (needed: its last step is shortened to the stop time)" \
-            if name in short and var == "no" else ""
-        lines.append(f"  {name:<14} rate {str(rate):<4} canHandleVariableCommunicationStepSize "
-                     f"{var}{need}, canGetAndSetFMUstate {_yn(md.can_get_and_set_state)}")
-    lines.append("  every step but a shortened last one is constant: "
-                 "canHandleVariableCommunicationStepSize is needed only there")
-    lines.append("  algebraic loops are solved at the communication point by repeated set/get "
-                 "of their feedthrough outputs; no step is redone, so canGetAndSetFMUstate "
-                 "is not needed")
-    return lines
 
 
 class Exported(NamedTuple):
@@ -605,11 +362,3 @@ def export_ssp(ssd_path: str | Path, out_path: str | Path) -> Exported:
             system.units[unit] = md.units[unit]  # so the archive defines every unit it names
     common = common_parameter_set(system)
     return Exported(ssp.write(system, out_path, parameter_set=common), common)
-
-
-def _yn(flag: bool) -> str:
-    return "yes" if flag else "no"
-
-
-def _opt(x) -> str:
-    return "-" if x is None else f"{x:g}"

@@ -1,0 +1,89 @@
+"""The texts of ``cosim info`` and ``cosim check``: an FMU's or a system's description,
+and a :class:`~cosim.resolve.CheckReport` with the capabilities the algorithm needs."""
+from __future__ import annotations
+
+from pathlib import Path
+
+from . import modeldesc
+from .resolve import CheckReport, shortened
+
+
+def info_text(path: str | Path) -> str:
+    """``cosim info``: an FMU's variables, or a system's components and connections."""
+    path = Path(path)
+    if path.suffix.lower() == ".fmu":
+        return _fmu_info(modeldesc.read(path))
+    from . import ssp
+
+    system = ssp.read(path)
+    lines = [f"system {system.name} ({path})",
+             f"  start {system.start_time:g} s, stop {_opt(system.stop_time)} s, "
+             f"base step {_opt(system.step)} s", "components:"]
+    for c in system.components.values():
+        params = ", ".join(f"{k}={v!r}" for k, v in c.parameters.items())
+        lines.append(f"  {c.name:<14} {c.source}  rate {c.rate}" + (f"  [{params}]" if params else ""))
+    lines.append("connections:")
+    for conn in system.connections:
+        extra = []
+        if conn.transformation is not None:
+            extra.append(f"x {conn.transformation.factor:g} {conn.transformation.offset:+g}")
+        if conn.suppress_unit_conversion:
+            extra.append("no unit conversion")
+        lines.append(f"  {conn}" + (f"  ({', '.join(extra)})" if extra else ""))
+    return "\n".join(lines)
+
+
+def _fmu_info(md) -> str:
+    lines = [f"FMU {md.model_name} ({md.path.name}), FMI {md.fmi_version} co-simulation",
+             f"  canHandleVariableCommunicationStepSize: {_yn(md.can_handle_variable_step)}",
+             f"  canGetAndSetFMUstate: {_yn(md.can_get_and_set_state)}",
+             f"  default step {_opt(md.default_step)} s, stop {_opt(md.default_stop)} s",
+             f"  {'variable':<24} {'causality':<20} {'type':<8} {'unit':<8} start"]
+    for v in sorted(md.variables.values(), key=lambda v: (v.causality, v.name)):
+        lines.append(f"  {v.name:<24} {v.causality:<20} {v.type:<8} {v.unit or '-':<8} "
+                     f"{'-' if v.start is None else v.start}")
+    return "\n".join(lines)
+
+
+def check_text(report: CheckReport) -> str:
+    """``cosim check``: every connection with causality, type, units and the conversion
+    applied; the capability flags the algorithm needs; then warnings and errors."""
+    head = ("connection", "causality", "type", "units", "applied")
+    rows = [head] + report.rows
+    widths = [max(len(r[i]) for r in rows) for i in range(4)]
+    lines = [f"system {report.system.name}: {len(report.connections)} connections, "
+             f"algorithm {report.algorithm}"]
+    lines += ["  " + "  ".join(r[i].ljust(widths[i]) for i in range(4)) + "  " + r[4] for r in rows]
+    lines += _capabilities(report)
+    lines += [f"warning: {w}" for w in report.warnings]
+    lines += [f"error: {e}" for e in report.errors]
+    lines.append("OK" if report.ok else f"{len(report.errors)} error(s)")
+    return "\n".join(lines)
+
+
+def _capabilities(report: CheckReport) -> list[str]:
+    """What the algorithm needs of each FMU, and what it does without it."""
+    system = report.system
+    short = shortened(system)
+    lines = ["capabilities:"]
+    for name, md in report.models.items():
+        rate = system.components[name].rate
+        var = _yn(md.can_handle_variable_step)
+        need = " (needed: its last step is shortened to the stop time)" \
+            if name in short and var == "no" else ""
+        lines.append(f"  {name:<14} rate {str(rate):<4} canHandleVariableCommunicationStepSize "
+                     f"{var}{need}, canGetAndSetFMUstate {_yn(md.can_get_and_set_state)}")
+    lines.append("  every step but a shortened last one is constant: "
+                 "canHandleVariableCommunicationStepSize is needed only there")
+    lines.append("  algebraic loops are solved at the communication point by repeated set/get "
+                 "of their feedthrough outputs; no step is redone, so canGetAndSetFMUstate "
+                 "is not needed")
+    return lines
+
+
+def _yn(flag: bool) -> str:
+    return "yes" if flag else "no"
+
+
+def _opt(x) -> str:
+    return "-" if x is None else f"{x:g}"
