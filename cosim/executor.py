@@ -8,8 +8,8 @@ run every plan the same to the last bit (``tests/test_fastloop.py``):
 - :class:`PythonExecutor` runs any plan: loops, conversions, slaves without raw
   calls (another process's), raw calls that are Python callables;
 - :class:`cosim.fastloop.CExecutor` runs the micro-ticks in C where every call of
-  every phase is a raw ctypes call (FMUs loaded in this process), and inherits the
-  rest from :class:`PythonExecutor`.
+  every phase is a raw ctypes call (FMUs loaded in this process) and none is a set
+  of Integers or Booleans, and inherits the rest from :class:`PythonExecutor`.
 
 :func:`cosim.algorithm.executor_for` gives the C one where it can run the plan, else
 the Python one.

@@ -6,10 +6,11 @@
  * fmi2DoStep(t0 + (m + 1 - p) delta, p delta) and, if that succeeded, has its time
  * set to the tick's end; then the tick's gets and sets run in schedule order, a set
  * gathering its values from the master's vector y first, an Integer or Boolean get
- * copying its values to their slots of y after. These are the calls, in the order,
- * with the arithmetic, of the Python executor in cosim/executor.py (which runs
- * whatever this cannot: loops, unit conversions, non-Real sets, instrumented
- * slaves). A status above fmi2Warning stops the loop and is reported with where it
+ * copying its values to their slots of y after (a set of Reals through a unit
+ * conversion computes y * factor + offset, rounded after each operation as numpy
+ * does). These are the calls, in the order, with the arithmetic, of the Python
+ * executor in cosim/executor.py (which runs whatever this cannot: loops, non-Real
+ * sets, instrumented slaves). A status above fmi2Warning stops the loop and is reported with where it
  * happened, for the Python side to raise the same error the Python executor would.
  * Built and loaded by cosim/fastloop.py through ctypes, whose mirrors of the structs
  * below are checked against pneusim_layout() on loading; no Python API is used here.
@@ -37,6 +38,8 @@ typedef struct {
     void *values;              /* a Real get: its slots of y; else the batch's buffer */
     const intptr_t *src;       /* a set of Reals: the slots of y to gather; else NULL */
     const intptr_t *dst;       /* an Integer/Boolean get: the slots of y it goes to */
+    const double *factor;      /* a set through a conversion: y * factor + offset; */
+    const double *offset;      /* else both NULL */
 } Xfer;
 
 typedef struct {
@@ -74,7 +77,8 @@ static const Layout layout[] = {
     SIZE(Stepper), FIELD(Stepper, fn), FIELD(Stepper, c), FIELD(Stepper, period),
     FIELD(Stepper, time),
     SIZE(Xfer), FIELD(Xfer, fn), FIELD(Xfer, c), FIELD(Xfer, vr), FIELD(Xfer, n),
-    FIELD(Xfer, values), FIELD(Xfer, src), FIELD(Xfer, dst),
+    FIELD(Xfer, values), FIELD(Xfer, src), FIELD(Xfer, dst), FIELD(Xfer, factor),
+    FIELD(Xfer, offset),
     SIZE(Phase), FIELD(Phase, steppers), FIELD(Phase, n_steppers), FIELD(Phase, xfers),
     FIELD(Phase, n_xfers),
     SIZE(Failure), FIELD(Failure, tick), FIELD(Failure, kind), FIELD(Failure, index),
@@ -141,7 +145,10 @@ int pneusim_run_ticks(const Phase *phases, long long cycle, double *y, long long
         }
         for (size_t i = 0; i < ph->n_xfers; i++) {
             const Xfer *x = &ph->xfers[i];
-            if (x->src)
+            if (x->factor)  /* two roundings: compiled with -ffp-contract=off */
+                for (size_t k = 0; k < x->n; k++)
+                    ((double *)x->values)[k] = y[x->src[k]] * x->factor[k] + x->offset[k];
+            else if (x->src)
                 for (size_t k = 0; k < x->n; k++)
                     ((double *)x->values)[k] = y[x->src[k]];
             double since = timer ? now() : 0.0;

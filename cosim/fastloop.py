@@ -3,7 +3,8 @@
 :class:`CExecutor` runs a :class:`~cosim.plan.Plan` whose phases are nothing but raw
 ``fmi2DoStep``/``fmi2GetReal``/``fmi2SetReal`` (and Integer/Boolean gets) calls on
 FMUs loaded through ctypes (what :class:`cosim.slave.FmpySlave` offers in
-:meth:`~cosim.slave.Slave.raw_calls`): :func:`pneusim_run_ticks` makes the same calls
+:meth:`~cosim.slave.Slave.raw_calls`), Real sets through a unit conversion included:
+:func:`pneusim_run_ticks` makes the same calls
 in the same order with the same arithmetic as :class:`cosim.executor.PythonExecutor`,
 without the 1 µs of Python around each of the 23 calls per step of the pneumatic
 quarter car. A failing call comes back with where it happened, and the error the
@@ -54,7 +55,8 @@ class _Stepper(ctypes.Structure):
 class _Xfer(ctypes.Structure):
     _fields_ = [("fn", ctypes.c_void_p), ("c", ctypes.c_void_p), ("vr", ctypes.c_void_p),
                 ("n", ctypes.c_size_t), ("values", ctypes.c_void_p), ("src", ctypes.c_void_p),
-                ("dst", ctypes.c_void_p)]
+                ("dst", ctypes.c_void_p), ("factor", ctypes.c_void_p),
+                ("offset", ctypes.c_void_p)]
 
 
 class _Phase(ctypes.Structure):
@@ -276,19 +278,24 @@ def _c_phase(phase):
         if isinstance(c, Loop) or c.raw is None:
             return None
         b = c.batch
+        conv = None
         if isinstance(c, Get):
             addr, src, dst = _address(c.raw.get[b.type]), None, c.dst
             if dst is not None and b.values.dtype != np.intc:
                 return None            # the C loop copies C ints only
-        elif isinstance(c, Set) and c.conversion is None:
+        elif isinstance(c, Set) and b.type == "Real":
             addr, src, dst = _address(c.raw.set[b.type]), c.src, None
+            conv = c.conversion
         else:
-            return None
+            return None                # a set of Integers or Booleans: cast in Python
         if addr is None:
             return None
-        idx = [None if a is None else np.ascontiguousarray(a, dtype=np.intp) for a in (src, dst)]
-        keep += [a for a in idx if a is not None]
+        arrays = [None if a is None else np.ascontiguousarray(a, dtype=np.intp)
+                  for a in (src, dst)]
+        arrays += [None, None] if conv is None else [
+            np.ascontiguousarray(a, dtype=np.float64) for a in (conv.factor, conv.offset)]
+        keep += [a for a in arrays if a is not None]
         xfers.append(_Xfer(addr, c.raw.instance.value, b.vrs.ctypes.data, len(b),
                            b.values.ctypes.data,
-                           *(None if a is None else a.ctypes.data for a in idx)))
+                           *(None if a is None else a.ctypes.data for a in arrays)))
     return steppers, xfers, keep

@@ -40,10 +40,11 @@ def examples(runs, algorithm="gauss-seidel"):
 
 
 def blocks(fmu, algorithm="gauss-seidel", stop=0.013, step=0.001, fail_at=None,
-           fail_get_at=None, csv=None):
+           fail_get_at=None, csv=None, transform=None):
     """Test blocks at three rates, Real, Integer and Boolean outputs recorded:
     ``src`` (rate 1) ramps into ``gain`` (rate 2: every other base step, 2 ms) and into
-    ``fine`` (rate 1/2: two 0.5 ms sub-steps per base step), ``gain.y`` into ``integ``.
+    ``fine`` (rate 1/2: two 0.5 ms sub-steps per base step), ``gain.y`` into ``integ``
+    (through ``transform = (factor, offset)``, an SSP LinearTransformation, if given).
     Returns the columns, or the error, and whether the C loop ran."""
     import cosim
     from cosim.errors import CosimError
@@ -60,8 +61,9 @@ def blocks(fmu, algorithm="gauss-seidel", stop=0.013, step=0.001, fail_at=None,
     s.add_component("integ", fmu, parameters=integ)
     s.connect("src.ramp", "gain.u")
     s.connect("src.ramp", "fine.u")
-    s.connect("gain.y", "integ.u")
-    record = ["src.ramp", "gain.y", "gain.positive", "gain.n_steps", "fine.y", "fine.x",
+    factor, offset = transform or (None, None)
+    s.connect("gain.y", "integ.u", factor=factor, offset=offset)
+    record = ["src.ramp", "integ.u", "gain.y", "gain.positive", "gain.n_steps", "fine.y", "fine.x",
               "fine.n_steps", "integ.x", "integ.last_h", "integ.positive"]
     seen = _watch()
     try:

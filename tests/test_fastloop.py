@@ -43,6 +43,7 @@ def both(target, *args, **kwargs):
 @pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
 def test_multi_rate_blocks_give_the_python_loops_numbers_bit_for_bit(block, algorithm):
     c, py = both("tests.fastloop_tasks:blocks", block, algorithm)
+    assert c["columns"]["integ.u"] == c["columns"]["gain.y"]  # held, not transformed
     cols = c["columns"]
     assert len(cols["time"]) == 14
     # the run did something at every rate: gain holds over 2 ms, fine sub-steps 0.5 ms
@@ -52,18 +53,33 @@ def test_multi_rate_blocks_give_the_python_loops_numbers_bit_for_bit(block, algo
     assert c["columns"] == py["columns"]
 
 
-#: every example of our FMUs, over a window where its inputs act (the bump at 0.5 s;
-#: the half car's manoeuvre)
+def test_a_linear_transformation_gives_the_python_loops_numbers_bit_for_bit(block):
+    # u = 1.7 y - 0.3 in C as numpy computes it: a product and a sum, each rounded
+    c, py = both("tests.fastloop_tasks:blocks", block, transform=(1.7, -0.3))
+    y, u = c["columns"]["gain.y"], c["columns"]["integ.u"]
+    assert u == [1.7 * v - 0.3 for v in y]   # the same two roundings in Python
+    assert len(set(u)) > 5
+    assert c["columns"] == py["columns"]
+
+
+#: every example system, over a window where its inputs act (the bump at 0.5 s; the
+#: half car's manoeuvre); the hand-written C units' through SSP unit conversions
 EXAMPLES = {"quarter_car_passive": 1.0, "quarter_car_lqr": 1.0, "quarter_car_pneumatic": 1.5,
-            "half_car_passive": 3.0, "half_car_lqr": 3.0, "half_car_pneumatic": 3.0}
+            "half_car_passive": 3.0, "half_car_lqr": 3.0, "half_car_pneumatic": 3.0,
+            "quarter_car_lqr_thirdparty_tyre": 1.0, "quarter_car_lqr_thirdparty_vehicle": 1.0}
 
 
 def test_example_systems_give_the_python_loops_numbers_bit_for_bit(tmp_path, fmu_dir):
+    from examples.thirdparty import build as thirdparty
+
+    theirs = tmp_path / "thirdparty"
+    thirdparty.build_all(theirs)
     runs = []
     for name, stop in EXAMPLES.items():
         text = (ROOT / "examples" / f"{name}.ssd").read_text()
         ssd = tmp_path / f"{name}.ssd"
-        ssd.write_text(text.replace("../build/fmus/", f"{fmu_dir.as_posix()}/"))
+        ssd.write_text(text.replace("../build/fmus/", f"{fmu_dir.as_posix()}/")
+                       .replace("../build/thirdparty/", f"{theirs.as_posix()}/"))
         runs.append((str(ssd), stop))
     c, py = both("tests.fastloop_tasks:examples", runs)
     assert sorted(c["columns"]) == sorted(EXAMPLES)
