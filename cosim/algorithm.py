@@ -91,7 +91,9 @@ class FixedStepAlgorithm:
 
     # -- run -------------------------------------------------------------------------
     def initialize(self, start, stop, parameters=None):
-        """Set parameters, enter initialization, propagate in dependency order, exit it.
+        """Set up the experiment, set parameters, enter initialization, propagate in
+        dependency order, exit it. Parameters go after ``fmi2SetupExperiment``: some
+        exporters (20-sim) put every parameter back to its start value there.
 
         ``parameters`` maps component -> {variable: typed value}. Called again after
         :meth:`reset`, it starts the same run again.
@@ -106,8 +108,8 @@ class FixedStepAlgorithm:
         plan.y[:] = 0.0  # an earlier run's values would seed an algebraic loop otherwise
         ex.begin(self.start)
         for name, slave in self.slaves.items():
-            self._set_parameters(name, slave, (parameters or {}).get(name, {}))
             slave.setup_experiment(self.start, self.stop)
+            self._set_parameters(name, slave, (parameters or {}).get(name, {}))
         try:
             for slave in self.slaves.values():
                 slave.enter_initialization_mode()

@@ -245,3 +245,17 @@ def test_a_reset_starts_an_algebraic_loop_from_where_a_first_run_does(fmu, tmp_p
     r = run_fresh("tests.cosim_tasks:rerun", str(ssd), 0.02, {"g1.a": 0.7})
     assert r["executor"] == "Python" and r["rows"] == 5
     assert r["warm"] == [r["fresh"][0], r["fresh"][1], r["fresh"][0]]
+
+
+def test_parameters_are_set_after_the_experiment_is_set_up(tmp_path):
+    # SetupReset puts its parameters back to their starts in fmi2SetupExperiment, as
+    # 20-sim's FMUs do: set before it, k = 2.5 would be lost (y = 1.0 t instead)
+    from tests import cfmu
+
+    fmu = str(cfmu.build("SetupReset", tmp_path))
+    kind, cols = run_fresh("tests.fmu_tasks:run_system",
+                           {"s": (fmu, {"k": 2.5, "n": 4, "on": True, "label": "set"})},
+                           stop=0.01, step=1e-3, record=["s.y"])
+    assert kind == "ok"
+    np.testing.assert_allclose(cols["s.y"], 2.5 * np.array(cols["time"]), rtol=0, atol=1e-15)
+    assert cols["time"][-1] == pytest.approx(0.01)
