@@ -203,7 +203,7 @@ class Slave(Protocol):
 
     @abstractmethod
     def terminate(self) -> None:
-        """``fmi2Terminate`` (not called after fmi2Fatal)."""
+        """``fmi2Terminate``; nothing is called (and nothing raised) after fmi2Fatal."""
 
     @abstractmethod
     def free(self) -> None:
@@ -212,9 +212,10 @@ class Slave(Protocol):
 
     @abstractmethod
     def raw_calls(self) -> RawCalls | None:
-        """The C entry points for the fast path, valid from ``instantiate`` to
-        ``free``; None if there are none (the executors then call :meth:`get`,
-        :meth:`set` and :meth:`do_step`, as they do for every call when it is None)."""
+        """The C entry points for the fast path, or None: then the executors call
+        :meth:`get`, :meth:`set` and :meth:`do_step` (a slave in another process
+        has none). Asked once, when the plan is made after ``instantiate``; what it
+        returns must stay valid until ``free``, across ``reset``."""
 
 
 _double = ctypes.c_double
