@@ -56,10 +56,16 @@ _DEFAULT_START = {"Real": 0.0, "Integer": 0, "Boolean": False, "String": ""}
 _CAST = {"Real": float, "Integer": int, "Boolean": bool, "String": str}
 # Attributes of a slave that are bookkeeping of the PythonFMU loader, not model state.
 _NOT_STATE = frozenset({"log_queue"})
-# The two flags after the value slots of _reals, shared with the shim (same places):
+# -- The contract of the shim's fast path (fmus/shim/shim.c), defined here only: the
+# shim is compiled with a header that fmus.shim writes from these names
+# (shim_contract.h), with the names of UnitSlave._sync and UnitSlave._fast_step. The unit
+# passes FAST_INTERFACE when it registers and the shim refuses another number (no fast
+# path, a warning through the FMU logger): bump it when any of these changes meaning.
+FAST_INTERFACE = 1
+FLAG_SLOTS = 2   # _reals holds a slot per value reference, then these flags:
 DIRTY = -2   # all outputs need recomputing (parameters, state or model objects changed)
 STALE = -1   # an input was set since: the outputs that feed through need recomputing
-# Per value reference, for the shim's fast path (fmus/shim/shim.c, same values):
+# Per value reference, one byte of these bits:
 FAST_REAL = 1         # a Real variable: fmi2GetReal may read its slot
 FAST_INPUT = 2        # a Real input: fmi2SetReal may write its slot
 FAST_FEEDTHROUGH = 4  # an output with same-instant dependencies on inputs
@@ -245,7 +251,7 @@ class UnitSlave(Fmi2Slave):
         cls._EAGER = any(not v.depends for v in outputs)
 
     def __init__(self, **kwargs):
-        self._reals = array("d", bytes(8 * (len(self.VARIABLES) + 2)))
+        self._reals = array("d", bytes(8 * (len(self.VARIABLES) + FLAG_SLOTS)))
         super().__init__(**kwargs)
         self.description = self.DESCRIPTION
         for v in self.VARIABLES:
@@ -260,7 +266,8 @@ class UnitSlave(Fmi2Slave):
 
         The shim (``binaries/linux64/<modelIdentifier>.so``, already loaded by the host:
         opened here with ``RTLD_NOLOAD``) keeps it for the instance being created on this
-        thread, and calls :meth:`_sync` itself before serving a stale get. A build
+        thread, and calls :meth:`_sync` itself before serving a stale get, if it speaks
+        :data:`FAST_INTERFACE` (else it warns through the FMU logger). A build
         without the shim, a host that loaded the binary from elsewhere, or a platform
         without it: nothing happens, every call goes through PythonFMU.
         """
@@ -276,12 +283,12 @@ class UnitSlave(Fmi2Slave):
         try:
             register = lib.pneusim_fast_register
             register.restype = None
-            register.argtypes = (ctypes.c_void_p, ctypes.c_size_t, ctypes.c_char_p,
-                                 ctypes.py_object)
+            register.argtypes = (ctypes.c_long, ctypes.c_void_p, ctypes.c_size_t,
+                                 ctypes.c_char_p, ctypes.py_object)
             # _FAST_FLAGS is a class attribute: it lives as long as the instances; the
             # shim borrows self, which PythonFMU holds until fmi2FreeInstance
-            register(self._reals.buffer_info()[0], len(self.VARIABLES), self._FAST_FLAGS,
-                     self)
+            register(FAST_INTERFACE, self._reals.buffer_info()[0], len(self.VARIABLES),
+                     self._FAST_FLAGS, self)
         except AttributeError:
             pass                # a binary without the fast path
         finally:
@@ -458,8 +465,9 @@ class UnitSlave(Fmi2Slave):
         state = copy.deepcopy(state)
         values = state.pop("_reals")
         if len(values) != len(self._reals):  # the shim holds the array: never resize it
-            raise ValueError(f"{self.instance_name}: an FMU state of {len(values) - 2} "
-                             f"values, this unit has {len(self._reals) - 2}")
+            raise ValueError(f"{self.instance_name}: an FMU state of "
+                             f"{len(values) - FLAG_SLOTS} values, this unit has "
+                             f"{len(self._reals) - FLAG_SLOTS}")
         self._reals[:] = values
         self.__dict__.update(state)
 

@@ -186,3 +186,20 @@ def _last_successful_time(f):
     status = fn(ctypes.c_void_p(f.component), ctypes.c_int(fmi2LastSuccessfulTime),
                 ctypes.byref(value))
     return int(status), value.value
+
+
+def few_steps(fmu, steps=3):
+    """A QuarterCar set, stepped and read: the calls that reached Python, the logger's
+    messages and the values read (``z_s``, ``a_s`` after the inputs set last)."""
+    u = Counted(fmu)
+    f = u.fmu
+    f.setupExperiment(startTime=0.0)
+    f.enterInitializationMode()
+    f.exitInitializationMode()
+    for k in range(steps):
+        u.set(F_tyre=1500.0, F_act=-300.0 + 100.0 * k)
+        f.doStep(currentCommunicationPoint=k * 1e-3, communicationStepSize=1e-3)
+    values = u.get("z_s", "a_s")
+    out = {"calls": u.counts(), "messages": u.messages, "values": values}
+    u.close()
+    return out

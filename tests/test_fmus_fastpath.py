@@ -134,6 +134,51 @@ def test_a_failing_step_is_an_error_with_the_model_message(kind, shim_dir, plain
                "<= -h0 = -0.1 m") in out["messages"]
 
 
+def test_the_shim_is_compiled_with_the_contract_of_fmus_base():
+    """The fast path's names and numbers are written once, in fmus/base.py: the header
+    the shim is compiled with comes from there, and shim.c spells none of them."""
+    import re
+
+    from fmus import base
+    from fmus.shim import SOURCE, contract_header
+
+    header = dict(re.findall(r"^#define (\w+) (\S+)", contract_header(), re.M))
+    assert header["FAST_INTERFACE"] == f"{base.FAST_INTERFACE}L"
+    for name in ("FLAG_SLOTS", "FAST_REAL", "FAST_INPUT", "FAST_FEEDTHROUGH"):
+        assert int(header[name]) == getattr(base, name), name
+    # the array is [n values][flags]: base's negative indices, the shim's offsets after n
+    assert int(header["SLOT_DIRTY"]) - base.FLAG_SLOTS == base.DIRTY
+    assert int(header["SLOT_STALE"]) - base.FLAG_SLOTS == base.STALE
+    assert header["SYNC_METHOD"] == '"_sync"' and header["STEP_METHOD"] == '"_fast_step"'
+    shim = SOURCE.read_text()
+    assert '"_sync"' not in shim and '"_fast_step"' not in shim
+    assert not re.search(r"#define (FAST_|SLOT_|FLAG_)", shim)
+    for name in header:
+        if not name.startswith("PNEUSIM_SHIM"):
+            assert re.search(rf"\b{name}\b", shim), f"shim.c does not use {name}"
+
+
+def test_a_unit_of_another_interface_gets_no_fast_path_and_the_host_a_warning(
+        tmp_path, plain_dir):
+    """A shim that speaks another FAST_INTERFACE than the unit (a unit and a shim from
+    different sources) serves nothing itself: every call goes to PythonFMU, with the
+    same numbers, and the host's logger says why, once per instance."""
+    from fmus.shim import fast_path_contract, shim_fmu
+
+    other = shim_fmu(plain_dir / "QuarterCar.fmu", tmp_path / "QuarterCar.fmu",
+                     contract=dict(fast_path_contract(), interface=999))
+    mismatched = run_fresh("tests.fastpath_tasks:few_steps", str(other))
+    plain = run_fresh("tests.fastpath_tasks:few_steps", str(plain_dir / "QuarterCar.fmu"))
+    warnings = [m for m in mismatched["messages"] if "fast-path interface" in m[1]]
+    assert warnings == [(1, "pneusim shim: the unit speaks fast-path interface 1, this "
+                            "shim 999: every call goes through PythonFMU (rebuild the "
+                            "FMU)")]
+    assert not plain["messages"]
+    assert mismatched["calls"] == plain["calls"] == \
+        {"get_real": 1, "set_real": 3, "_fast_step": 0}
+    assert mismatched["values"] == plain["values"]
+
+
 def _ssd(tmp_path, name, fmu_dir):
     text = (ROOT / "examples" / f"{name}.ssd").read_text()
     path = tmp_path / f"{name}_{fmu_dir.name}.ssd"
@@ -194,3 +239,4 @@ def test_outputs_declared_without_inputs_do_not_change_when_inputs_are_set(cls):
     assert synced == full
     if any(v.depends for _, v in outputs):   # the inputs set did reach the outputs
         assert list(synced.values()) != before
+

@@ -33,6 +33,7 @@
 
 #include "fmi2Functions.h"
 #include "shim_config.h" /* PNEUSIM_PYTHON_LIB, PNEUSIM_PYTHON_HOME, PNEUSIM_SITE_PACKAGES */
+#include "shim_contract.h" /* the fast path's names and numbers, from fmus/base.py */
 
 #define REAL_LIBRARY "pythonfmu-export.so"
 
@@ -215,15 +216,17 @@ __attribute__((destructor)) static void unload(void)
 /* ---- The fast path: Real values served from the unit's own array ---------------
  *
  * Our units (fmus/base.py, UnitSlave) keep every Real variable in one array of doubles
- * indexed by value reference, followed by two flags: [n] all outputs stale, [n+1] an
- * input was set since the outputs were computed. While its constructor runs (inside the
- * real fmi2Instantiate, on the host's thread) a unit calls pneusim_fast_register() with
- * the array's address, n, one flag byte per value reference (FAST_* below, the same
- * values as in base.py) and itself. The shim then answers
+ * indexed by value reference, followed by FLAG_SLOTS flags: [n + SLOT_DIRTY] all outputs
+ * stale, [n + SLOT_STALE] an input was set since the outputs were computed. While its
+ * constructor runs (inside the real fmi2Instantiate, on the host's thread) a unit calls
+ * pneusim_fast_register() with the interface it speaks, the array's address, n, one
+ * flag byte per value reference (FAST_* bits) and itself. These names and numbers are
+ * fmus/base.py's, written into shim_contract.h when the shim is built; a unit of
+ * another FAST_INTERFACE gets no fast path, and the host a warning. The shim answers
  *   fmi2GetReal of Real variables from the array, after calling the unit's _sync() if a
  *     flag says the values asked for are stale (it recomputes the outputs and clears the
  *     flags; if it raises, the get goes to PythonFMU, which reports the error), and
- *   fmi2SetReal of Real inputs by writing the array and raising flag [n+1], without
+ *   fmi2SetReal of Real inputs by writing the array and raising the STALE flag, without
  *     entering Python (with the gets, 16 of the 23 FMI calls per step of the pneumatic
  *     quarter car), and
  *   fmi2DoStep by calling the unit's _fast_step(t, h) itself (fast_step below),
@@ -233,10 +236,6 @@ __attribute__((destructor)) static void unload(void)
  * the Python instance, which PythonFMU keeps until fmi2FreeInstance; fmi2Reset makes a
  * new instance, which registers again. FMI allows one thread per instance at a time,
  * and Python touches the array only inside calls on that instance, under the GIL. */
-#define FAST_REAL 1
-#define FAST_INPUT 2
-#define FAST_FEEDTHROUGH 4
-
 typedef struct {
     double *values;              /* NULL: no fast path for this instance */
     size_t n;
@@ -256,8 +255,8 @@ static struct {
     void *(*float_from)(double);                 /* PyFloat_FromDouble */
     long (*as_long)(void *);                     /* PyLong_AsLong */
     void *none;                                  /* &_Py_NoneStruct */
-    void *sync_name;                             /* "_sync", interned, never freed */
-    void *step_name;                             /* "_fast_step", likewise */
+    void *sync_name;                             /* SYNC_METHOD, interned, never freed */
+    void *step_name;                             /* STEP_METHOD, likewise */
 } py;
 static pthread_once_t py_once = PTHREAD_ONCE_INIT;
 
@@ -278,8 +277,8 @@ static void find_python_api(void)
         /* from pneusim_fast_register, called by Python (ctypes.PyDLL keeps the GIL;
          * ensuring it again is harmless, and right for any other caller) */
         int gil = py.gil_ensure();
-        py.sync_name = py.intern("_sync");
-        py.step_name = py.intern("_fast_step");
+        py.sync_name = py.intern(SYNC_METHOD);
+        py.step_name = py.intern(STEP_METHOD);
         py.gil_release(gil);
     }
 }
@@ -303,6 +302,8 @@ static int fast_sync(const Fast *f)
 
 typedef struct {
     fmi2Component real;          /* PythonFMU's instance */
+    const fmi2CallbackFunctions *functions;  /* the host's (FMI: valid until freed) */
+    char *name;                  /* the instance name, for messages */
     Fast fast;
     int stepped;                 /* a fast step succeeded: last_time is the answer to */
     double last_time;            /* fmi2GetRealStatus(fmi2LastSuccessfulTime) */
@@ -314,10 +315,16 @@ static fmi2SetRealTYPE *real_set_real;
 static fmi2DoStepTYPE *real_do_step;
 
 static __thread Fast pending;    /* set by pneusim_fast_register during instantiation */
+static __thread long pending_interface;  /* what the unit registered with; 0: nothing */
 
-void pneusim_fast_register(double *values, size_t n, const unsigned char *flags,
-                           void *slave)
+/* The unit's registration. The interface comes first, so that a unit that passes
+ * something else there (an older one passed the array) is told apart, not trusted. */
+void pneusim_fast_register(long interface, double *values, size_t n,
+                           const unsigned char *flags, void *slave)
 {
+    pending_interface = interface;
+    if (interface != FAST_INTERFACE)
+        return;                  /* no fast path; fmi2Instantiate tells the host */
     pthread_once(&py_once, find_python_api);
     pending.values = values;
     pending.n = n;
@@ -327,19 +334,49 @@ void pneusim_fast_register(double *values, size_t n, const unsigned char *flags,
 
 static const Fast no_fast;       /* all NULL: no fast path */
 
-static void take_pending(Instance *in)
+/* A message to the host's logger. `text` goes as the format (a host that drops the
+ * varargs, as fmpy's does, would see only a "%s"), its '%' doubled. */
+static void host_log(const fmi2CallbackFunctions *functions, fmi2String instance,
+                     fmi2Status status, const char *category, const char *text)
 {
+    char buf[sizeof load_error * 2];
+    size_t j = 0;
+    for (const char *p = text; *p && j + 2 < sizeof buf; p++) {
+        if (*p == '%')
+            buf[j++] = '%';
+        buf[j++] = *p;
+    }
+    buf[j] = '\0';
+    if (functions && functions->logger)
+        functions->logger(functions->componentEnvironment, instance, status, category,
+                          buf);
+    else
+        fprintf(stderr, "%s\n", text);
+}
+
+static void take_pending(Instance *in, const fmi2CallbackFunctions *functions,
+                         fmi2String instance)
+{
+    if (pending_interface != 0 && pending_interface != FAST_INTERFACE) {
+        char text[256];
+        snprintf(text, sizeof text,
+                 "pneusim shim: the unit speaks fast-path interface %ld, this shim %ld: "
+                 "every call goes through PythonFMU (rebuild the FMU)",
+                 pending_interface, FAST_INTERFACE);
+        host_log(functions, instance, fmi2Warning, "logStatusWarning", text);
+    }
     in->fast = pending;
     pending = no_fast;
+    pending_interface = 0;
 }
 
 /* 1: all of vr read from the array; 0: not (stale values, or not ours to serve). */
 static int fast_read(const Fast *f, const fmi2ValueReference vr[], size_t n, fmi2Real v[])
 {
     const double *x = f->values;
-    if (x[f->n] != 0.0)
+    if (x[f->n + SLOT_DIRTY] != 0.0)
         return 0;
-    unsigned char stale = x[f->n + 1] != 0.0 ? FAST_FEEDTHROUGH : 0;
+    unsigned char stale = x[f->n + SLOT_STALE] != 0.0 ? FAST_FEEDTHROUGH : 0;
     for (size_t i = 0; i < n; i++) {
         fmi2ValueReference r = vr[i];
         if (r >= f->n || (f->flags[r] & (FAST_REAL | stale)) != FAST_REAL)
@@ -411,7 +448,7 @@ static int fast_set(const Fast *f, const fmi2ValueReference vr[], size_t n,
     for (size_t i = 0; i < n; i++)
         x[vr[i]] = v[i];
     if (n)
-        x[f->n + 1] = 1.0;
+        x[f->n + SLOT_STALE] = 1.0;
     return 1;
 }
 
@@ -431,22 +468,22 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType,
         if (!in)
             return NULL;
         pending = no_fast;
+        pending_interface = 0;
+        in->functions = functions;
+        in->name = strdup(instanceName ? instanceName : "");
         in->real = fn(instanceName, fmuType, fmuGUID, fmuResourceLocation, functions,
                       visible, loggingOn);
-        take_pending(in);
+        take_pending(in, functions, in->name);
         if (!real_get_real)  /* fast_step delivers a unit's messages through it */
             real_get_real = (fmi2GetRealTYPE *)resolve("fmi2GetReal");
         if (!in->real) {
+            free(in->name);
             free(in);
             return NULL;
         }
         return in;
     }
-    if (functions && functions->logger)
-        functions->logger(functions->componentEnvironment, instanceName, fmi2Fatal,
-                          "logStatusFatal", "%s", load_error);
-    else
-        fprintf(stderr, "%s\n", load_error);
+    host_log(functions, instanceName, fmi2Fatal, "logStatusFatal", load_error);
     return NULL;
 }
 
@@ -457,6 +494,7 @@ void fmi2FreeInstance(fmi2Component c)
         return;
     if (fn)
         fn(((Instance *)c)->real);
+    free(((Instance *)c)->name);
     free(c);
 }
 
@@ -515,8 +553,9 @@ fmi2Status fmi2Reset(fmi2Component c)
     in->fast = no_fast;
     in->stepped = 0;
     pending = no_fast;
+    pending_interface = 0;
     fmi2Status status = fn(in->real);
-    take_pending(in);
+    take_pending(in, in->functions, in->name);
     return status;
 }
 
