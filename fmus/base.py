@@ -434,7 +434,7 @@ class UnitSlave(Fmi2Slave):
         return True
 
     def _fast_step(self, current_time, step_size):
-        """:meth:`do_step` for the shim's fast path, which cannot take an exception.
+        """:meth:`do_step` for the shim's fast path, which takes no model error.
 
         Returns None when the step succeeded with nothing logged; else the FMI status to
         return (ok with messages; discard for a step ``do_step`` refused; error for the
@@ -442,6 +442,8 @@ class UnitSlave(Fmi2Slave):
         this instance stops but no other is harmed (FMI 2.0 §2.1.3); fatal for any other
         exception, a bug), the messages left in the log queue for PythonFMU to deliver.
         PythonFMU itself, without the shim, reports every exception as fatal.
+        KeyboardInterrupt and SystemExit (no ``Exception``) pass: they are the host's (a
+        Ctrl-C its handler raised here), and the shim hands them back to it.
         """
         try:
             done = self.do_step(current_time, step_size)

@@ -188,6 +188,69 @@ def _last_successful_time(f):
     return int(status), value.value
 
 
+def interrupted_cosim(where, argv, at_step=5, exc="SIGINT"):
+    """``cosim.cli.main(argv)`` with an interruption at the QuarterCar's ``at_step``-th step.
+
+    ``where="unit"``: the QuarterCar FMU's ``advance`` raises it, so it comes up inside
+    the unit's ``_fast_step``, under the shim: ``exc="SIGINT"`` delivers a SIGINT to this
+    process there (Python's handler raises KeyboardInterrupt in the code it interrupts),
+    ``exc="exit"`` calls ``sys.exit(7)``. ``where="master"``: a SIGINT delivered in the
+    master's own Python code at the same time (the CSV recorder's ``observe``), for the
+    master's interrupt handling to compare with. Prints what passed through
+    ``_fast_step`` as the last stdout line; returns the CLI's exit status.
+    """
+    import signal
+
+    from fmpy.fmi2 import FMU2Slave
+
+    from cosim import cli, observers
+
+    seen, steps = [], [0]
+
+    def interrupt():
+        if exc == "exit":
+            sys.exit(7)
+        signal.raise_signal(signal.SIGINT)
+
+    def patch(cls):
+        advance, fast_step = cls.advance, cls._fast_step
+
+        def counted_advance(self, t, h):
+            steps[0] += 1
+            if steps[0] == at_step and where == "unit":
+                interrupt()
+            return advance(self, t, h)
+
+        def watched_fast_step(self, t, h):
+            try:
+                return fast_step(self, t, h)
+            except BaseException as e:
+                seen.append(type(e).__name__)
+                raise
+        cls.advance, cls._fast_step = counted_advance, watched_fast_step
+
+    instantiate = FMU2Slave.instantiate
+
+    def instantiate_and_patch(self, *args, **kwargs):
+        instantiate(self, *args, **kwargs)
+        if self.modelIdentifier == "QuarterCar":
+            entry = (Path(self.unzipDirectory) / "resources" / "slavemodule.txt")
+            patch(getattr(sys.modules[entry.read_text().strip()], "QuarterCar"))
+    FMU2Slave.instantiate = instantiate_and_patch
+
+    observe = observers.CsvRecorder.observe
+
+    def observe_and_interrupt(self, t, values):
+        if where == "master" and steps[0] >= at_step:
+            signal.raise_signal(signal.SIGINT)
+        return observe(self, t, values)
+    observers.CsvRecorder.observe = observe_and_interrupt
+    try:
+        return cli.main(argv)
+    finally:
+        print(f"\npassed through _fast_step: {seen} after {steps[0]} steps", flush=True)
+
+
 def few_steps(fmu, steps=3):
     """A QuarterCar set, stepped and read: the calls that reached Python, the logger's
     messages and the values read (``z_s``, ``a_s`` after the inputs set last)."""

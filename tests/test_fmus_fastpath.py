@@ -13,6 +13,8 @@ through PythonFMU.
 from __future__ import annotations
 
 import importlib
+import json
+import os
 import subprocess
 import sys
 
@@ -240,3 +242,42 @@ def test_outputs_declared_without_inputs_do_not_change_when_inputs_are_set(cls):
     if any(v.depends for _, v in outputs):   # the inputs set did reach the outputs
         assert list(synced.values()) != before
 
+
+def _interrupted(tmp_path, fmu_dir, where, loop, exc="SIGINT"):
+    """A ``cosim run`` of the passive quarter car interrupted at the car's 5th step."""
+    ssd = _ssd(tmp_path, "quarter_car_passive", fmu_dir)
+    out = tmp_path / f"{where}_{loop}_{exc}.csv"
+    driver = ("import sys; from tests.fastpath_tasks import interrupted_cosim; "
+              f"sys.exit(interrupted_cosim({where!r}, sys.argv[1:], exc={exc!r}))")
+    env = dict(os.environ, PYTHONPATH=str(ROOT), COSIM_FASTLOOP="1" if loop == "C" else "0")
+    proc = subprocess.run([sys.executable, "-c", driver, "run", str(ssd), "--stop", "0.05",
+                           "--out", str(out)], cwd=str(ROOT), env=env,
+                          capture_output=True, text=True, timeout=120)
+    sidecar = out.with_suffix(".json")
+    status = json.loads(sidecar.read_text()).get("status") if sidecar.exists() else None
+    return proc, proc.stdout.strip().splitlines()[-1], status
+
+
+@pytest.mark.parametrize("loop", ["C", "Python"])
+def test_a_sigint_inside_a_units_step_is_the_masters_interrupt(tmp_path, shim_dir, loop):
+    """Ctrl-C arriving while a unit's Python runs under the shim's fmi2DoStep (the
+    units' Python is most of a step's time) must reach the master as an interrupt, as
+    one arriving in the master's own code does, not as a model error ("fmi2DoStep
+    returned fatal"): the shim hands the KeyboardInterrupt back to the host."""
+    unit, passed, unit_status = _interrupted(tmp_path, shim_dir, "unit", loop)
+    master, _, master_status = _interrupted(tmp_path, shim_dir, "master", loop)
+    assert passed == "passed through _fast_step: ['KeyboardInterrupt'] after 5 steps"
+    assert "fatal" not in unit.stderr and "Traceback" not in unit.stderr, unit.stderr
+    assert "interrupted" in master.stderr.splitlines()[-1], master.stderr
+    assert unit.returncode == master.returncode != 0
+    assert unit.stderr.splitlines()[-1] == master.stderr.splitlines()[-1]
+    assert unit_status == master_status
+
+
+def test_a_system_exit_inside_a_units_step_exits_the_host(tmp_path, shim_dir):
+    """sys.exit(7) in a unit's step (a SIGTERM handler of the host that exits, say)
+    ends the host with status 7, as it would outside the FMU."""
+    proc, passed, _ = _interrupted(tmp_path, shim_dir, "unit", "C", exc="exit")
+    assert passed == "passed through _fast_step: ['SystemExit'] after 5 steps"
+    assert proc.returncode == 7, proc.stderr
+    assert "fatal" not in proc.stderr

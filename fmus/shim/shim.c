@@ -255,6 +255,13 @@ static struct {
     void *(*float_from)(double);                 /* PyFloat_FromDouble */
     long (*as_long)(void *);                     /* PyLong_AsLong */
     void *none;                                  /* &_Py_NoneStruct */
+    int (*matches)(void *);                      /* PyErr_ExceptionMatches */
+    void **keyboard_interrupt;                   /* &PyExc_KeyboardInterrupt */
+    void **system_exit;                          /* &PyExc_SystemExit */
+    void (*fetch)(void **, void **, void **);    /* PyErr_Fetch */
+    void (*restore)(void *, void *, void *);     /* PyErr_Restore */
+    int (*add_pending)(int (*)(void *), void *); /* Py_AddPendingCall */
+    void (*set_interrupt)(void);                 /* PyErr_SetInterrupt */
     void *sync_name;                             /* SYNC_METHOD, interned, never freed */
     void *step_name;                             /* STEP_METHOD, likewise */
 } py;
@@ -272,8 +279,18 @@ static void find_python_api(void)
     py.float_from = (void *(*)(double))dlsym(RTLD_DEFAULT, "PyFloat_FromDouble");
     py.as_long = (long (*)(void *))dlsym(RTLD_DEFAULT, "PyLong_AsLong");
     py.none = dlsym(RTLD_DEFAULT, "_Py_NoneStruct");
+    py.matches = (int (*)(void *))dlsym(RTLD_DEFAULT, "PyErr_ExceptionMatches");
+    py.keyboard_interrupt = (void **)dlsym(RTLD_DEFAULT, "PyExc_KeyboardInterrupt");
+    py.system_exit = (void **)dlsym(RTLD_DEFAULT, "PyExc_SystemExit");
+    py.fetch = (void (*)(void **, void **, void **))dlsym(RTLD_DEFAULT, "PyErr_Fetch");
+    py.restore = (void (*)(void *, void *, void *))dlsym(RTLD_DEFAULT, "PyErr_Restore");
+    py.add_pending = (int (*)(int (*)(void *), void *))dlsym(RTLD_DEFAULT,
+                                                             "Py_AddPendingCall");
+    py.set_interrupt = (void (*)(void))dlsym(RTLD_DEFAULT, "PyErr_SetInterrupt");
     if (py.gil_ensure && py.gil_release && py.call_method && py.intern && py.decref &&
-        py.clear_error && py.float_from && py.as_long && py.none) {
+        py.clear_error && py.float_from && py.as_long && py.none && py.matches &&
+        py.keyboard_interrupt && py.system_exit && py.fetch && py.restore &&
+        py.add_pending && py.set_interrupt) {
         /* from pneusim_fast_register, called by Python (ctypes.PyDLL keeps the GIL;
          * ensuring it again is harmless, and right for any other caller) */
         int gil = py.gil_ensure();
@@ -283,21 +300,69 @@ static void find_python_api(void)
     }
 }
 
+/* The host's interrupts. A Python host's signal handlers run in its main thread at the
+ * next bytecode of whatever Python code runs there, the units' included (most of a
+ * step's time): a Ctrl-C raises KeyboardInterrupt, a handler that calls sys.exit()
+ * SystemExit, inside _sync or _fast_step. Such an exception is the host's, not the
+ * model's: the shim neither clears it nor lets it pass for a model error. It takes the
+ * exception out of the call (C must not return into the host with one set) and gives it
+ * back to the interpreter as a pending call, which raises it again in the main thread
+ * as soon as that runs Python code: in a ctypes host (fmpy, our master, libcosimpy)
+ * where the FMI call returns, as if it had raised there. The FMI call itself returns
+ * fmi2Error (the get or step did not complete). No Python code may run in between (in
+ * particular not a logger callback of the host's, which would take the exception and
+ * lose it), so the unit's messages are not delivered then. A C host has no Python
+ * signal handlers (the shim starts Python without them): this does not arise there. */
+typedef struct {
+    void *type, *value, *traceback;
+} HeldError;
+
+static int raise_held(void *arg)  /* the pending call: main thread, GIL held */
+{
+    HeldError *e = arg;
+    py.restore(e->type, e->value, e->traceback);  /* steals the three references */
+    free(e);
+    return -1;  /* -1 with an exception set: it propagates from where Python is */
+}
+
+/* After a call of the unit's Python failed (GIL held): 1 if the exception was the
+ * host's, now queued to be raised again in the host; 0 if the unit's, cleared. */
+static int hand_back_interrupt(void)
+{
+    if (!py.matches(*py.keyboard_interrupt) && !py.matches(*py.system_exit)) {
+        py.clear_error();
+        return 0;
+    }
+    HeldError *e = malloc(sizeof *e);
+    if (e) {
+        py.fetch(&e->type, &e->value, &e->traceback);
+        if (py.add_pending(raise_held, e) == 0)
+            return 1;
+        py.restore(e->type, e->value, e->traceback);
+        free(e);
+    }
+    py.clear_error();
+    py.set_interrupt();  /* no room in the queue: a SIGINT is what it was, mostly */
+    return 1;
+}
+
 /* Bring the outputs up to date by calling the unit's _sync() (what PythonFMU's get_real
  * would do before reading them), without PythonFMU's list building and log handling.
- * A failure is left for PythonFMU's get to raise again and report. */
+ * Returns 1 if done, 0 if it failed (left for PythonFMU's get to raise again and
+ * report), -1 if the host's interrupt came up in it (see hand_back_interrupt). */
 static int fast_sync(const Fast *f)
 {
     if (!f->slave || !py.sync_name)
         return 0;
     int gil = py.gil_ensure();
     void *r = py.call_method(f->slave, py.sync_name, NULL);
+    int done = 1;
     if (r)
         py.decref(r);
     else
-        py.clear_error();
+        done = hand_back_interrupt() ? -1 : 0;
     py.gil_release(gil);
-    return r != NULL;
+    return done;
 }
 
 typedef struct {
@@ -386,6 +451,7 @@ static int fast_read(const Fast *f, const fmi2ValueReference vr[], size_t n, fmi
     return 1;
 }
 
+/* 1: served; 0: not (PythonFMU serves it); -1: the host's interrupt in _sync. */
 static int fast_get(const Fast *f, const fmi2ValueReference vr[], size_t n, fmi2Real v[])
 {
     if (!f->values)
@@ -395,14 +461,17 @@ static int fast_get(const Fast *f, const fmi2ValueReference vr[], size_t n, fmi2
     for (size_t i = 0; i < n; i++)  /* not ours to serve: leave it all to PythonFMU */
         if (vr[i] >= f->n || !(f->flags[vr[i]] & FAST_REAL))
             return 0;
-    return fast_sync(f) && fast_read(f, vr, n, v);
+    int synced = fast_sync(f);
+    return synced < 0 ? -1 : synced && fast_read(f, vr, n, v);
 }
 
 /* fmi2DoStep by calling the unit's _fast_step(t, h) (UnitSlave.do_step with its errors
  * turned into a status), without PythonFMU's argument building and log handling. It
  * returns None: done, nothing to log; or an FMI status, the unit's messages waiting in
  * its log queue: an empty fmi2GetReal through PythonFMU then delivers them to the host's
- * logger as PythonFMU delivers all messages. 0: not handled here (no fast path). */
+ * logger as PythonFMU delivers all messages. If the host's interrupt comes up in it,
+ * fmi2Error, with the interrupt handed back (hand_back_interrupt). 0: not handled here
+ * (no fast path). */
 static int fast_step(const Fast *f, fmi2Component real, double t, double h,
                      fmi2Status *status)
 {
@@ -417,9 +486,9 @@ static int fast_step(const Fast *f, fmi2Component real, double t, double h,
         py.decref(b);
     long code = 0;
     int flush = 0;
-    if (!r) {            /* _fast_step catches everything: only a broken interpreter */
-        py.clear_error();
-        code = fmi2Fatal;
+    if (!r) {   /* _fast_step catches the unit's errors: the host's interrupt, or a
+                 * broken interpreter */
+        code = hand_back_interrupt() ? fmi2Error : fmi2Fatal;
     } else {
         if (r != py.none) {
             code = py.as_long(r);
@@ -506,8 +575,9 @@ fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n,
 {
     if (!c)
         return fmi2Error;
-    if (fast_get(&((Instance *)c)->fast, vr, n, v))
-        return fmi2OK;
+    int served = fast_get(&((Instance *)c)->fast, vr, n, v);
+    if (served)
+        return served > 0 ? fmi2OK : fmi2Error;
     if (!real_get_real && !(real_get_real = (fmi2GetRealTYPE *)resolve("fmi2GetReal")))
         return fmi2Error;
     return real_get_real(REAL(c), vr, n, v);
