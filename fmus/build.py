@@ -20,7 +20,6 @@ from __future__ import annotations
 import argparse
 import ast
 import hashlib
-import importlib
 import json
 import os
 import re
@@ -34,24 +33,11 @@ from pathlib import Path
 import pythonfmu
 
 from .modeldescription import model_description
+from .registry import UNITS, unit_class
 
 ROOT = Path(__file__).resolve().parent.parent
 PYTHONFMU_DIR = Path(pythonfmu.__file__).resolve().parent
 
-#: FMU name -> runtime module of ``fmus`` holding the class of that name.
-UNITS = {
-    "Road": "road",
-    "Manoeuvre": "manoeuvre",
-    "Table": "table",
-    "Tyre": "tyre",
-    "QuarterCar": "quarter_car",
-    "HalfCarRoll": "half_car",
-    "LqrQuarterCar": "lqr",
-    "LqrHalfCar": "lqr",
-    "PressureController": "pressure_controller",
-    "PneumaticActuator": "pneumatic_actuator",
-    "Reservoir": "reservoir",
-}
 #: Runtime modules of ``fmus`` bundled besides the units'.
 RUNTIME = ("__init__", "base")
 #: Default platform binaries: PythonFMU's C++ loader. ``fmus/shim`` may replace one.
@@ -202,12 +188,6 @@ def pack_fmu(dest, model_identifier, entries, binaries=None):
             zf.writestr(info, entries[name])
     tmp.replace(dest)
     return dest
-
-
-def unit_class(name):
-    """The runtime class of unit ``name`` (imported from the source tree)."""
-    module = importlib.import_module(f"fmus.{UNITS[name]}")
-    return getattr(module, name)
 
 
 def snake(name):

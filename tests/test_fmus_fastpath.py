@@ -203,7 +203,7 @@ def test_runs_with_and_without_the_shim_are_bit_identical(tmp_path, shim_dir, pl
 
 def _units_with_inputs():
     """(unit, class) of every unit that has Real inputs (the others have nothing to set)."""
-    from fmus.build import UNITS
+    from fmus.registry import UNITS
     out = []
     for unit, module in sorted(UNITS.items()):
         cls = getattr(importlib.import_module(f"fmus.{module}"), unit)

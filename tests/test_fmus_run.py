@@ -11,12 +11,11 @@ from fmpy import read_model_description
 from scipy.integrate import solve_ivp
 from scipy.linalg import solve
 
+from fmus.registry import UNITS as REGISTRY
 from tests import fmu_tasks, reference
 from tests.fresh import run_fresh
 
-UNITS = ["Road", "Manoeuvre", "Table", "Tyre", "QuarterCar", "HalfCarRoll",
-         "LqrQuarterCar", "LqrHalfCar", "PressureController", "PneumaticActuator",
-         "Reservoir"]
+UNITS = list(REGISTRY)
 P_ATM, P_BIAS, AB = 101356.0, 450e3, 0.0129
 KGF_MM = 9806.65
 
@@ -85,6 +84,11 @@ STATEFUL = {
     "LqrQuarterCar": [{"defl": 0.01, "v_u": 0.1}, {"defl": -0.002, "v_u": 0.3}],
     "LqrHalfCar": [{"alpha_s": 0.01, "omega_u": 0.1}, {"alpha_s": 0.002, "omega_u": -0.05}],
 }
+
+
+def test_every_unit_has_a_save_restore_case():
+    """A unit added to fmus/registry.py needs its inputs here (docs/extending.md)."""
+    assert sorted(STATEFUL) == sorted(UNITS)
 
 
 @pytest.mark.parametrize("serialize", [False, True])

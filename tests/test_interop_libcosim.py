@@ -51,7 +51,7 @@ def step(tree, unit, start=None):
 
 def test_every_project_fmu_is_tested_here(tree):
     """The list below must follow the build: a new unit has to be stepped in libcosim."""
-    from fmus.build import UNITS
+    from fmus.registry import UNITS
     assert set(UNITS) == set(CHECKS)
 
 

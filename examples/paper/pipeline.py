@@ -10,6 +10,8 @@ from pathlib import Path
 
 from cosim.view.document import write as write_document
 
+from fmus.registry import UNITS
+
 from . import freqresp
 from .replay import SYSTEMS, TABLE_FILE, columns_read, table_from_run, table_output, write_table
 from .runner import PaperError, Run, ensure_dir, run_all
@@ -33,9 +35,7 @@ _PRESSURE_REC = {
 
 def check_inputs():
     """Refuse early, in one line, when the FMUs or the systems are missing."""
-    for fmu in ("Road", "Table", "Tyre", "QuarterCar", "HalfCarRoll", "Manoeuvre",
-                "LqrQuarterCar", "LqrHalfCar", "PressureController",
-                "PneumaticActuator", "Reservoir"):
+    for fmu in UNITS:   # what `pneusim build` writes
         if not (FMU_DIR / f"{fmu}.fmu").is_file():
             raise PaperError(f"paper: {FMU_DIR / (fmu + '.fmu')} not found; build the FMUs "
                              f"first (make fmus, or pneusim build)")
