@@ -8,49 +8,58 @@ from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
 from tests import fmu_tasks
-from tests.fresh import run_fresh
+from tests.fresh import ROOT, run_fresh
 
-# docs/interfaces.md, the contract: unit -> {variable: (causality, unit)}.
-CONTRACT = {
-    "Road": {"z_r": ("output", "m"), "v_r": ("output", "m/s")},
-    "Manoeuvre": {"a_y": ("output", "m/s2")},
-    "Tyre": {"z_u": ("input", "m"), "v_u": ("input", "m/s"), "z_r": ("input", "m"),
-             "v_r": ("input", "m/s"), "F_tyre": ("output", "N"),
-             "defl_tyre": ("output", "m"), "contact": ("output", None)},
-    "QuarterCar": {"F_tyre": ("input", "N"), "F_act": ("input", "N"),
-                   "z_s": ("output", "m"), "v_s": ("output", "m/s"),
-                   "a_s": ("output", "m/s2"), "z_u": ("output", "m"),
-                   "v_u": ("output", "m/s"), "a_u": ("output", "m/s2"),
-                   "defl": ("output", "m"), "defl_rate": ("output", "m/s")},
-    "HalfCarRoll": {"a_y": ("input", "m/s2"), "F_r": ("input", "N"), "F_l": ("input", "N"),
-                    "alpha_s": ("output", "rad"), "omega_s": ("output", "rad/s"),
-                    "alpha_u": ("output", "rad"), "omega_u": ("output", "rad/s"),
-                    "defl_r": ("output", "m"), "defl_l": ("output", "m"),
-                    "defl_rate_r": ("output", "m/s"), "defl_rate_l": ("output", "m/s")},
-    "LqrQuarterCar": {"defl": ("input", "m"), "v_s": ("input", "m/s"),
-                      "defl_tyre": ("input", "m"), "v_u": ("input", "m/s"),
-                      "F_des": ("output", "N")},
-    "LqrHalfCar": {"alpha_u": ("input", "rad"), "omega_u": ("input", "rad/s"),
-                   "alpha_s": ("input", "rad"), "omega_s": ("input", "rad/s"),
-                   "F_r_des": ("output", "N"), "F_l_des": ("output", "N")},
-    "PressureController": {"F_des": ("input", "N"), "p": ("input", "Pa"),
-                           "defl": ("input", "m"), "defl_rate": ("input", "m/s"),
-                           "p_supply": ("input", "Pa"), "v_reg": ("output", "V"),
-                           "p_des": ("output", "Pa")},
-    "PneumaticActuator": {"v_reg": ("input", "V"), "defl": ("input", "m"),
-                          "defl_rate": ("input", "m/s"), "p_supply": ("input", "Pa"),
-                          "p": ("output", "Pa"), "T": ("output", "K"),
-                          "F_act": ("output", "N"), "F_total": ("output", "N"),
-                          "m_dot": ("output", "kg/s")},
-    "Reservoir": {"m_dot_1": ("input", "kg/s"), "m_dot_2": ("input", "kg/s"),
-                  "p_supply": ("output", "Pa"), "m_used": ("output", "kg")},
-    "Table": {"file": ("parameter", None), "y[1]": ("output", None)},
-}
-# SI base exponents the contract's units must have (kg, m, s, A, K, rad).
-SI = {"m": {"m": 1}, "m/s": {"m": 1, "s": -1}, "m/s2": {"m": 1, "s": -2},
-      "N": {"kg": 1, "m": 1, "s": -2}, "Pa": {"kg": 1, "m": -1, "s": -2},
-      "V": {"kg": 1, "m": 2, "s": -3, "A": -1}, "K": {"K": 1}, "kg": {"kg": 1},
-      "kg/s": {"kg": 1, "s": -1}, "rad": {"rad": 1}, "rad/s": {"rad": 1, "s": -1}}
+def _contract():
+    """docs/interfaces.md's table of units, the contract: ``{unit: {variable:
+    (causality, unit)}}``, unit ``None`` where the table gives none, ``"Boolean"`` for a
+    Boolean. Notes in parentheses are not variables."""
+    text = (ROOT / "docs" / "interfaces.md").read_text(encoding="utf-8")
+    section = text.split("## Units and their variables", 1)[1].split("\n## ", 1)[0]
+    out = {}
+    for row in (line for line in section.splitlines() if line.startswith("| `")):
+        fmu, inputs, outputs = [c.strip() for c in row.strip("|").split("|")]
+        variables = {}
+        for causality, cell in (("input", inputs), ("output", outputs)):
+            while re.search(r"\([^()]*\)", cell):
+                cell = re.sub(r"\([^()]*\)", "", cell)
+            for name, unit in re.findall(r"`([^`]+)`(?:\s+([A-Za-z][^\s,;:]*))?", cell):
+                unit = unit.replace("²", "2").replace("³", "3") if unit else None
+                variables[name] = (causality, unit)
+        out[fmu.strip("`")] = variables
+    return out
+
+
+CONTRACT = _contract()
+#: Exponents (kg, m, s, A, K, rad) of the symbols the contract's units are made of.
+_SYMBOLS = {"kg": {"kg": 1}, "m": {"m": 1}, "s": {"s": 1}, "A": {"A": 1}, "K": {"K": 1},
+            "rad": {"rad": 1}, "N": {"kg": 1, "m": 1, "s": -2},
+            "Pa": {"kg": 1, "m": -1, "s": -2}, "W": {"kg": 1, "m": 2, "s": -3},
+            "V": {"kg": 1, "m": 2, "s": -3, "A": -1}}
+
+
+def si(unit):
+    """SI base exponents of a unit string such as ``m/s2`` or ``N.s/m`` (FMI's
+    spelling): symbols with optional integer powers, joined by ``.``, one ``/``."""
+    out = {}
+    for sign, part in zip((1, -1), unit.split("/", 1)):
+        for factor in part.split("."):
+            symbol, power = re.fullmatch(r"([A-Za-z]+)(-?\d*)", factor).groups()
+            for base, e in _SYMBOLS[symbol].items():
+                out[base] = out.get(base, 0) + sign * e * int(power or 1)
+    return {k: v for k, v in out.items() if v}
+
+
+def test_the_contract_has_a_row_for_every_unit_of_the_registry():
+    """docs/interfaces.md and fmus/registry.py list the same units (docs/extending.md)."""
+    from fmus.registry import UNITS
+    assert sorted(CONTRACT) == sorted(UNITS)
+    assert all(CONTRACT.values())
+
+
+def test_the_si_check_reads_units_right():
+    assert si("m/s2") == {"m": 1, "s": -2} and si("N.s/m") == {"kg": 1, "s": -1}
+    assert si("W") == {"kg": 1, "m": 2, "s": -3} and si("kg/s") == {"kg": 1, "s": -1}
 
 
 @pytest.fixture(scope="session")
@@ -75,12 +84,15 @@ def test_contract_names_causality_and_si_units(fmu_dir, unit):
     for name, (causality, unit_name) in CONTRACT[unit].items():
         v = by_name[name]
         assert v.causality == causality, name
+        if unit_name == "Boolean":
+            assert v.type == "Boolean" and v.unit is None, name
+            continue
         assert v.unit == unit_name, name
         if unit_name is not None:
             base = units[unit_name]
             got = {k: getattr(base, k) for k in ("kg", "m", "s", "A", "K", "rad")
                    if getattr(base, k)}
-            assert got == SI[unit_name], name
+            assert got == si(unit_name), name
             assert base.factor == 1.0 and base.offset == 0.0
 
 
