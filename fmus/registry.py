@@ -26,6 +26,7 @@ UNITS = {
     "PressureController": "pressure_controller",
     "PneumaticActuator": "pneumatic_actuator",
     "Reservoir": "reservoir",
+    "Damper": "damper",
 }
 
 

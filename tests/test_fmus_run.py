@@ -83,6 +83,7 @@ STATEFUL = {
     "Table": [{}],
     "LqrQuarterCar": [{"defl": 0.01, "v_u": 0.1}, {"defl": -0.002, "v_u": 0.3}],
     "LqrHalfCar": [{"alpha_s": 0.01, "omega_u": 0.1}, {"alpha_s": 0.002, "omega_u": -0.05}],
+    "Damper": [{"defl_rate": 0.1}, {"defl_rate": -0.5}],
 }
 
 
@@ -359,6 +360,23 @@ def test_signal_units_and_algebraic_units_against_closed_forms(fmu_dir, csv_file
     # zero opening (eq 23 with no flow) means the regulator's set pressure is p itself:
     # eq (12) inverted, p_set = p_atm + 90 kPa/V * v
     assert ctrl[1] == pytest.approx(2000.0 / AB / 90e3 + P_BIAS / 90e3, rel=1e-9)
+
+
+def test_the_damper_unit_against_its_characteristic(fmu_dir):
+    """F_damper = −f(defl_rate) and P_diss = f·defl_rate, f bilinear on each side with
+    the FMU's default slopes and knees (models/damper.py docstring), on every branch."""
+    rates = [-0.8, -0.2, -0.05, 0.0, 0.05, 0.2, 0.8]
+    calls = [("initial_values", (_fmu(fmu_dir, "Damper"), {"defl_rate": v},
+                                 ["F_damper", "P_diss"]), {}) for v in rates]
+    c_r, c_c, c_rb, c_cb, knee = 32.4e3, 10.8e3, 11.34e3, 3.78e3, 0.2
+
+    def f(v):
+        if v >= 0:
+            return c_r * v if v <= knee else c_r * knee + c_rb * (v - knee)
+        return c_c * v if v >= -knee else -c_c * knee + c_cb * (v + knee)
+    for v, (F, P) in zip(rates, run_fresh("tests.fmu_tasks:batch", calls)):
+        assert F == pytest.approx(-f(v), rel=1e-14, abs=1e-12), v
+        assert P == pytest.approx(f(v) * v, rel=1e-14, abs=1e-12) and P >= 0.0, v
 
 
 def test_two_instances_in_one_process_stay_independent(fmu_dir):

@@ -163,6 +163,14 @@ def _pneumatic_actuator(out):
     assert out["m_dot"] == pytest.approx(m_dot, rel=1e-6)
 
 
+def _damper(out):
+    # defl_rate = 0.5 m/s held: the rebound knee force 32.4 kN·s/m × 0.2 m/s, then
+    # 11.34 kN·s/m over the remaining 0.3 m/s (models/damper.py), against the extension
+    f = 32.4e3 * 0.2 + 11.34e3 * 0.3
+    assert out["F_damper"] == pytest.approx(-f, rel=1e-12)
+    assert out["P_diss"] == pytest.approx(f * 0.5, rel=1e-12)
+
+
 CHECKS = {
     "Road": ({"kind": "step", "amplitude": 0.05, "t0": 0.02}, _road),
     "Manoeuvre": ({"kind": "step", "amplitude": 1.5, "t0": 0.02}, _manoeuvre),
@@ -175,6 +183,7 @@ CHECKS = {
     "PressureController": (None, _pressure_controller),
     "PneumaticActuator": ({"v_reg": 7.0}, _pneumatic_actuator),
     "Reservoir": ({"m_dot_1": 0.01}, _reservoir),
+    "Damper": ({"defl_rate": 0.5}, _damper),
 }
 
 

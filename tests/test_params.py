@@ -39,7 +39,8 @@ CASES = [(cls, f.name) for cls in CLASSES for f in dataclasses.fields(cls)
 def test_every_parameter_dataclass_is_found():
     assert {c.__name__ for c in CLASSES} == {
         "QuarterCarParams", "HalfCarParams", "TyreParams", "PneumaticParams",
-        "ReservoirParams", "PressureControlParams", "RoadParams", "ManoeuvreParams"}
+        "ReservoirParams", "PressureControlParams", "RoadParams", "ManoeuvreParams",
+        "DamperParams"}
     assert len(CASES) > 60
 
 
