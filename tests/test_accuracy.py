@@ -47,9 +47,31 @@ def _road(params):
     return model.zv
 
 
-def reference(params, stop, lqr=False):
-    """Sprung acceleration (m/s²) of the hand-assembled ODE, as a function of time."""
+def _damper():
+    """The Damper FMU's characteristic f(v), typed in from docs/interfaces.md and the
+    docstring's four lines (bilinear each side, knees), with the FMU's start values."""
+    d = _starts("Damper.fmu", ["c_rebound", "c_compression", "v_knee_rebound",
+                               "v_knee_compression", "c_rebound_blowoff",
+                               "c_compression_blowoff"])
+    cr, cc, kr, kc = d["c_rebound"], d["c_compression"], d["v_knee_rebound"], \
+        d["v_knee_compression"]
+    crb, ccb = d["c_rebound_blowoff"], d["c_compression_blowoff"]
+
+    def f(v):
+        return np.where(v >= 0, np.where(v <= kr, cr * v, cr * kr + crb * (v - kr)),
+                        np.where(v >= -kc, cc * v, -cc * kc + ccb * (v + kc)))
+    return f
+
+
+def reference(params, stop, lqr=False, damper=False):
+    """Sprung acceleration (m/s²) of the hand-assembled ODE, as a function of time.
+
+    ``damper``: the suspension's damping is the Damper unit's f(żs − żu) instead of
+    ``bs`` (quarter_car_nonlinear_damper.ssd: bs = 0, −f into F_act)."""
     p = _starts("QuarterCar.fmu", ["Ms", "Mu", "ks", "bs"])
+    f = _damper() if damper else None
+    if damper:
+        p["bs"] = 0.0
     tyre = _starts("Tyre.fmu", ["kt", "ct", "F_static"])
     p["kt"] = tyre["kt"]
     rho = [_starts("LqrQuarterCar.fmu", [f"rho{i}"])[f"rho{i}"] for i in range(1, 5)]
@@ -62,6 +84,8 @@ def reference(params, stop, lqr=False):
         zr, vr = road(t)
         F_tyre = np.maximum(tyre["kt"] * (zr - zu) + tyre["ct"] * (vr - vu), -tyre["F_static"])
         Fa = 0.0 if K is None else -(K[0] * (zs - zu) + K[1] * vs + K[2] * (zu - zr) + K[3] * vu)
+        if f is not None:
+            Fa = -f(vs - vu)
         a_s = (-p["ks"] * (zs - zu) - p["bs"] * (vs - vu) + Fa) / p["Ms"]
         a_u = (p["ks"] * (zs - zu) + p["bs"] * (vs - vu) - Fa + F_tyre) / p["Mu"]
         return a_s, a_u
@@ -82,12 +106,13 @@ def reference(params, stop, lqr=False):
     ("quarter_car_passive", BUMP, 1.0), ("quarter_car_lqr", BUMP, 1.0),
     ("quarter_car_passive", ISO, 4.0), ("quarter_car_lqr", ISO, 4.0),
     ("quarter_car_passive", dict(ISO, **{"road.seed": 1}), 4.0),
-    ("quarter_car_lqr", dict(ISO, **{"road.seed": 1}), 4.0)],
+    ("quarter_car_lqr", dict(ISO, **{"road.seed": 1}), 4.0),
+    ("quarter_car_nonlinear_damper", BUMP, 1.0)],
     ids=["passive-bump", "lqr-bump", "passive-iso-seed0", "lqr-iso-seed0",
-         "passive-iso-seed1", "lqr-iso-seed1"])
+         "passive-iso-seed1", "lqr-iso-seed1", "damper-bump"])
 def test_sprung_acceleration_converges_to_the_reference(system, road, stop):
     ssd = str(ROOT / "examples" / f"{system}.ssd")
-    ref = reference(road, stop, lqr=system.endswith("lqr"))
+    ref = reference(road, stop, lqr=system.endswith("lqr"), damper=system.endswith("damper"))
     errors = []
     for r in run_fresh("tests.cosim_tasks:example_steps", ssd, stop, STEPS, road, RECORD):
         a_ref = ref(r["time"])
@@ -96,3 +121,38 @@ def test_sprung_acceleration_converges_to_the_reference(system, road, stop):
     assert errors[0] < 0.06, errors
     assert errors[-1] < 0.02, errors
     assert errors[0] / errors[1] > 1.8 and errors[1] / errors[2] > 1.8, errors
+
+
+def test_the_damper_made_linear_reproduces_the_passive_car():
+    """quarter_car_nonlinear_damper.ssd with every slope of the Damper at the passive
+    car's bs is the passive car with its damping exchanged over the step instead of
+    inside the exact ZOH step: the difference is first order in h (measured 0.43 % RMS
+    of a_s at 1 ms, 0.21 % at 0.5 ms), and the nonlinear default is another car (23 %)."""
+    bs = _starts("QuarterCar.fmu", ["bs"])["bs"]
+    linear = dict(BUMP, **{f"damper.{n}": bs for n in (
+        "c_rebound", "c_compression", "c_rebound_blowoff", "c_compression_blowoff")})
+    ssd = str(ROOT / "examples" / "{}.ssd")
+    steps = (1e-3, 5e-4)
+    passive = run_fresh("tests.cosim_tasks:example_steps", ssd.format("quarter_car_passive"),
+                        1.0, steps, BUMP, RECORD)
+    damped = run_fresh("tests.cosim_tasks:example_steps",
+                       ssd.format("quarter_car_nonlinear_damper"), 1.0, steps, linear, RECORD)
+    default = run_fresh("tests.cosim_tasks:example_steps",
+                        ssd.format("quarter_car_nonlinear_damper"), 1.0, steps[:1], BUMP,
+                        RECORD)[0]
+
+    def rel(a, b):
+        return np.sqrt(np.mean((a["car.a_s"] - b["car.a_s"]) ** 2)) / \
+            np.sqrt(np.mean(b["car.a_s"] ** 2))
+    errors = [rel(d, p) for d, p in zip(damped, passive)]
+    print("damper made linear vs passive", ["%.4f" % e for e in errors],
+          "default damper vs passive %.3f" % rel(default, passive[0]))
+    assert errors[0] < 0.01 and errors[0] / errors[1] > 1.8, errors
+    assert rel(default, passive[0]) > 0.05
+    # what the digressive, asymmetric default does to the bump (docs/physics.md §8):
+    # softer at speed (lower peak body acceleration), softer in compression (more
+    # travel), stiffer in rebound (less travel)
+    p, d = passive[0], default
+    defl_p, defl_d = p["car.z_s"] - p["car.z_u"], d["car.z_s"] - d["car.z_u"]
+    assert abs(d["car.a_s"]).max() < 0.9 * abs(p["car.a_s"]).max()
+    assert defl_d.min() < defl_p.min() - 2e-3 and defl_d.max() < defl_p.max() - 2e-3

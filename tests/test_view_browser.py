@@ -109,7 +109,7 @@ def test_quarter_car_pneumatic_page(b, tmp_path):
 
 
 def test_every_example_page(b, example_csvs):
-    assert len(example_csvs) == len(list((ROOT / "examples").glob("*.ssd"))) == 8
+    assert len(example_csvs) == len(list((ROOT / "examples").glob("*.ssd"))) == 9
     for csv_path in example_csvs:
         page = view(csv_path)
         requests, console = b.open(page)
