@@ -191,13 +191,15 @@ def _last_successful_time(f):
 def interrupted_cosim(where, argv, at_step=5, exc="SIGINT"):
     """``cosim.cli.main(argv)`` with an interruption at the QuarterCar's ``at_step``-th step.
 
-    ``where="unit"``: the QuarterCar FMU's ``advance`` raises it, so it comes up inside
-    the unit's ``_fast_step``, under the shim: ``exc="SIGINT"`` delivers a SIGINT to this
-    process there (Python's handler raises KeyboardInterrupt in the code it interrupts),
-    ``exc="exit"`` calls ``sys.exit(7)``. ``where="master"``: a SIGINT delivered in the
-    master's own Python code at the same time (the CSV recorder's ``observe``), for the
-    master's interrupt handling to compare with. Prints what passed through
-    ``_fast_step`` as the last stdout line; returns the CLI's exit status.
+    ``where="step"``: the QuarterCar FMU's ``advance`` raises it, so it comes up inside
+    the unit's ``_fast_step``, under the shim; ``where="sync"``: its
+    ``compute_feedthrough`` after that step, inside ``_sync`` (the shim's stale get of
+    ``a_s``). ``exc="SIGINT"`` delivers a SIGINT to this process there (Python's handler
+    raises KeyboardInterrupt in the code it interrupts), ``exc="exit"`` calls
+    ``sys.exit(7)``. ``where="master"``: a SIGINT delivered in the master's own Python
+    code at the same time (the CSV recorder's ``observe``), for the master's interrupt
+    handling to compare with. Prints what passed through ``_fast_step`` and ``_sync`` as
+    the last stdout line; returns the CLI's exit status.
     """
     import signal
 
@@ -212,22 +214,31 @@ def interrupted_cosim(where, argv, at_step=5, exc="SIGINT"):
             sys.exit(7)
         signal.raise_signal(signal.SIGINT)
 
+    def watched(name, method):
+        def call(self, *args):
+            try:
+                return method(self, *args)
+            except BaseException as e:
+                seen.append(f"{name}: {type(e).__name__}")
+                raise
+        return call
+
     def patch(cls):
-        advance, fast_step = cls.advance, cls._fast_step
+        advance, feedthrough = cls.advance, cls.compute_feedthrough
 
         def counted_advance(self, t, h):
             steps[0] += 1
-            if steps[0] == at_step and where == "unit":
+            if steps[0] == at_step and where == "step":
                 interrupt()
             return advance(self, t, h)
 
-        def watched_fast_step(self, t, h):
-            try:
-                return fast_step(self, t, h)
-            except BaseException as e:
-                seen.append(type(e).__name__)
-                raise
-        cls.advance, cls._fast_step = counted_advance, watched_fast_step
+        def interrupted_feedthrough(self):
+            if steps[0] == at_step and where == "sync":
+                interrupt()
+            return feedthrough(self)
+        cls.advance, cls.compute_feedthrough = counted_advance, interrupted_feedthrough
+        cls._fast_step = watched("_fast_step", cls._fast_step)
+        cls._sync = watched("_sync", cls._sync)
 
     instantiate = FMU2Slave.instantiate
 
@@ -248,7 +259,7 @@ def interrupted_cosim(where, argv, at_step=5, exc="SIGINT"):
     try:
         return cli.main(argv)
     finally:
-        print(f"\npassed through _fast_step: {seen} after {steps[0]} steps", flush=True)
+        print(f"\npassed through: {seen} after {steps[0]} steps", flush=True)
 
 
 def few_steps(fmu, steps=3):

@@ -259,14 +259,17 @@ def _interrupted(tmp_path, fmu_dir, where, loop, exc="SIGINT"):
 
 
 @pytest.mark.parametrize("loop", ["C", "Python"])
-def test_a_sigint_inside_a_units_step_is_the_masters_interrupt(tmp_path, shim_dir, loop):
-    """Ctrl-C arriving while a unit's Python runs under the shim's fmi2DoStep (the
-    units' Python is most of a step's time) must reach the master as an interrupt, as
-    one arriving in the master's own code does, not as a model error ("fmi2DoStep
-    returned fatal"): the shim hands the KeyboardInterrupt back to the host."""
-    unit, passed, unit_status = _interrupted(tmp_path, shim_dir, "unit", loop)
+@pytest.mark.parametrize("where, method", [("step", "_fast_step"), ("sync", "_sync")])
+def test_a_sigint_inside_a_units_python_is_the_masters_interrupt(tmp_path, shim_dir,
+                                                                 loop, where, method):
+    """Ctrl-C arriving while a unit's Python runs under the shim (its fmi2DoStep, or its
+    fmi2GetReal of a stale output: the units' Python is most of a step's time) must
+    reach the master as an interrupt, as one arriving in the master's own code does,
+    not as a model error ("fmi2DoStep returned fatal"): the shim hands the
+    KeyboardInterrupt back to the host."""
+    unit, passed, unit_status = _interrupted(tmp_path, shim_dir, where, loop)
     master, _, master_status = _interrupted(tmp_path, shim_dir, "master", loop)
-    assert passed == "passed through _fast_step: ['KeyboardInterrupt'] after 5 steps"
+    assert passed == f"passed through: ['{method}: KeyboardInterrupt'] after 5 steps"
     assert "fatal" not in unit.stderr and "Traceback" not in unit.stderr, unit.stderr
     assert "interrupted" in master.stderr.splitlines()[-1], master.stderr
     assert unit.returncode == master.returncode != 0
@@ -277,7 +280,7 @@ def test_a_sigint_inside_a_units_step_is_the_masters_interrupt(tmp_path, shim_di
 def test_a_system_exit_inside_a_units_step_exits_the_host(tmp_path, shim_dir):
     """sys.exit(7) in a unit's step (a SIGTERM handler of the host that exits, say)
     ends the host with status 7, as it would outside the FMU."""
-    proc, passed, _ = _interrupted(tmp_path, shim_dir, "unit", "C", exc="exit")
-    assert passed == "passed through _fast_step: ['SystemExit'] after 5 steps"
+    proc, passed, _ = _interrupted(tmp_path, shim_dir, "step", "C", exc="exit")
+    assert passed == "passed through: ['_fast_step: SystemExit'] after 5 steps"
     assert proc.returncode == 7, proc.stderr
     assert "fatal" not in proc.stderr
