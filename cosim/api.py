@@ -147,6 +147,44 @@ def simulate(system_or_path, stop=None, step=None, params=None, record=None,
     return Results(memory.data, {"time": "s", **memory.units}, meta)
 
 
+def study(study, out=None, *, scheduler=None, workers=None, traces=False, fresh=False,
+          retry_failed=False, progress=False, plot=None, dashboard=":8787", log=None):
+    """Run a design study (many runs of one system) on a Dask cluster.
+
+    Parameters
+    ----------
+    study : str or Path or dict
+        A study file (TOML, :mod:`cosim.studies.spec`), or its keys as a dict (paths
+        relative to the working directory).
+    out : str or Path, optional
+        The results table (Parquet), default ``out/studies/<name>.parquet``. Cases
+        already in it (done or failed) are skipped: a study resumes.
+    scheduler : str, optional
+        ``tcp://HOST:PORT`` of a running Dask scheduler; default: a local cluster of
+        ``workers`` processes (one thread each; default min(2, cores)).
+    traces : bool
+        Keep each case's time series (``<out stem>_traces/case_NNNNNN.parquet``).
+    fresh, retry_failed : bool
+        Start the table over; run the failed cases again.
+    progress : bool
+        A progress bar on stderr.
+    plot : str or Path, optional
+        A PNG of the results (the study's ``plot`` function, else a generic one).
+    log : callable, optional
+        ``log(str)`` for the lines of the run (the dashboard's address).
+
+    Returns
+    -------
+    cosim.studies.StudyResults
+        ``.table`` (pyarrow.Table, one row per case), ``.path``, and the counts.
+    """
+    from .studies import run_study
+
+    return run_study(study, out, scheduler=scheduler, workers=workers, traces=traces,
+                     fresh=fresh, retry_failed=retry_failed, progress=progress, plot=plot,
+                     dashboard=dashboard, log=log)
+
+
 def _times(system, start, stop, step):
     start = system.start_time if start is None else float(start)
     stop = system.stop_time if stop is None else float(stop)
@@ -314,10 +352,16 @@ def _provenance(system, identity, models, start, stop, step, algorithm, paramete
         "start": start, "stop": stop, "step": step, "algorithm": algorithm,
         "parameters": parameters,
         "overrides": overrides,
-        "versions": {"python": platform.python_version(),
-                     **{d: _version(d) for d in ("fmpy", "numpy", "scipy", "lxml", "pythonfmu")},
-                     "cosim": __version__},
+        "versions": versions(),
     }
+
+
+def versions(*extra: str) -> dict:
+    """The versions a run's results depend on (and those of the ``extra``
+    distributions): python, fmpy, numpy, scipy, lxml, pythonfmu, cosim."""
+    return {"python": platform.python_version(),
+            **{d: _version(d) for d in ("fmpy", "numpy", "scipy", "lxml", "pythonfmu", *extra)},
+            "cosim": __version__}
 
 
 def _needed_here(name: str) -> bool:
@@ -367,4 +411,4 @@ class _Slaves:
         return False
 
 
-__all__ = ["Results", "load", "save", "simulate", "CosimWarning", "CosimError"]
+__all__ = ["Results", "load", "save", "simulate", "study", "CosimWarning", "CosimError"]

@@ -1,4 +1,4 @@
-"""The ``cosim`` command line: run | info | check | export | view.
+"""The ``cosim`` command line: run | info | check | export | view | study.
 
 A master any FMU user can run: it knows no unit of this project. Building the project's
 FMUs and its paper report are the workbench's own jobs (``pneusim``, examples/cli.py).
@@ -17,7 +17,7 @@ import warnings
 from pathlib import Path
 
 from .algorithm import ALGORITHMS
-from .errors import CosimError, SystemDescriptionError, check_writable, writing
+from .errors import CosimError, SystemDescriptionError, check_writable
 
 
 class _Parser(argparse.ArgumentParser):
@@ -73,7 +73,28 @@ def _parser() -> argparse.ArgumentParser:
     view.add_argument("result")
     view.add_argument("--out", help="the page (default: beside the result, .html)")
     view.add_argument("--open", action="store_true", help="open the page in a browser")
+    study = sub.add_parser("study", help="run a design study (a study file, .toml) on Dask")
+    study.add_argument("study")
+    study.add_argument("--out", help="results table (.parquet; default out/studies/NAME.parquet)")
+    study.add_argument("--scheduler", metavar="tcp://HOST:PORT",
+                       help="a running Dask scheduler (default: a local cluster)")
+    study.add_argument("--workers", type=_count, help="local worker processes (default 2)")
+    study.add_argument("--traces", action="store_true", help="keep each case's time series")
+    study.add_argument("--fresh", action="store_true", help="start the table over")
+    study.add_argument("--retry-failed", action="store_true", help="run failed cases again")
+    study.add_argument("--plot", nargs="?", const="", metavar="PNG",
+                       help="a figure of the results (default: beside the table)")
     return p
+
+
+def _count(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{text!r} must be at least 1")
+    return value
 
 
 def main(argv=None) -> int:
@@ -143,6 +164,8 @@ def _plot(res, path, chosen) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from .figures import save
+
     names = list(chosen or res.columns[1:])
     fig, axes = plt.subplots(len(names), 1, sharex=True, squeeze=False,
                              figsize=(8, 1.8 * len(names) + 1))
@@ -152,12 +175,7 @@ def _plot(res, path, chosen) -> None:
         ax.grid(True, alpha=0.3)
     axes[-1, 0].set_xlabel("time [s]")
     fig.tight_layout()
-    try:
-        with writing(path):
-            Path(path).parent.mkdir(parents=True, exist_ok=True)
-            fig.savefig(path, dpi=110)
-    finally:
-        plt.close(fig)
+    save(fig, path)
 
 
 def _info(args) -> int:
@@ -206,5 +224,28 @@ def _view(args) -> int:
     return 0
 
 
+def _study(args) -> int:
+    from .studies import default_out, read, run_study
+
+    study = read(args.study)
+    out = Path(args.out) if args.out else default_out(study)
+    plot = None
+    if args.plot is not None:
+        plot = Path(args.plot) if args.plot else out.with_suffix(".png")
+        if plot.suffix.lower() != ".png":
+            raise SystemDescriptionError(f"--plot {plot}: expected a .png file")
+    res = run_study(study, out, scheduler=args.scheduler, workers=args.workers,
+                    traces=args.traces, fresh=args.fresh, retry_failed=args.retry_failed,
+                    progress=True, plot=plot, log=lambda s: print(s, flush=True))
+    failed = [r for r in res.table.to_pylist() if r["status"] == "failed"]
+    print(f"{study.name}: {res.table.num_rows} cases in {out} ({res.done} done, {res.failed} "
+          f"failed in {res.wall_s:.1f} s; {res.skipped} were there already)")
+    if failed:
+        print(f"  {len(failed)} failed, e.g. case {failed[0]['case']}: {failed[0]['error']}")
+    if plot is not None:
+        print(f"plot written to {plot}")
+    return 0
+
+
 _COMMANDS = {"run": _run, "info": _info, "check": _check, "export": _export,
-             "view": _view}
+             "view": _view, "study": _study}

@@ -63,6 +63,11 @@ class ResultError(CosimError):
     figure manifest) that is missing or cannot be read as one."""
 
 
+class StudyError(CosimError):
+    """A study file (or study given in code) that cannot run, or a results table that
+    belongs to another study; the message names the file and the key."""
+
+
 class UsageError(CosimError, TypeError):
     """A Python API call with an argument of the wrong kind (also a TypeError)."""
 

@@ -279,3 +279,71 @@ def time_saturated(x, lo, hi, dt, tol=0.0):
     a = _as_signal(x, "x")
     at_limit = (a <= lo + tol) | (a >= hi - tol)
     return float(np.count_nonzero(at_limit) * dt)
+
+
+# -- KPIs of a run ---------------------------------------------------------------------
+# Named callables for design studies (`[kpis.NAME] function = "models.metrics:kpi_..."`):
+# each takes a run, any mapping of column name -> samples with a "time" column (a
+# `cosim.Results` is one), plus keyword arguments from the study file, and returns one
+# number. `t0` drops the samples before it (a start-up transient, a road's fade-in).
+
+
+def _window(run, column, t0=0.0):
+    """The samples of `column` from `t0` on, and the sampling frequency, Hz."""
+    t = np.asarray(run["time"], dtype=float)
+    x = np.asarray(run[column], dtype=float)
+    if t.size < 2:
+        raise ValueError("metrics: a run needs at least two samples")
+    keep = t >= t0
+    if not keep.any():
+        raise ValueError(f"metrics: no samples after t0 = {t0} s")
+    return x[keep], 1.0 / (t[1] - t[0])
+
+
+def kpi_weighted_rms(run, column="car.a_s", t0=0.0):
+    """ISO 2631-1 Wk-weighted RMS a_w of an acceleration column, m/s² (filtered over the
+    whole run, so the filter has settled by `t0`)."""
+    a, fs = _window(run, column, 0.0)
+    t = np.asarray(run["time"], dtype=float)
+    return rms(wk_filter(a, fs)[t >= t0])
+
+
+def kpi_vdv(run, column="car.a_s", t0=0.0):
+    """Vibration dose value of an acceleration column, Wk weighted, m/s^1.75."""
+    a, fs = _window(run, column, t0)
+    return vdv(a, fs)
+
+
+def kpi_rms(run, column, t0=0.0):
+    """RMS of a column, in its unit."""
+    return rms(_window(run, column, t0)[0])
+
+
+def kpi_peak(run, column, t0=0.0):
+    """Peak |x| of a column (the peak roll of `car.alpha_s`, say), in its unit."""
+    return float(np.max(np.abs(_window(run, column, t0)[0])))
+
+
+def kpi_dynamic_tyre_load(run, column="tyre.F_tyre", F_static=None, t0=0.0):
+    """RMS dynamic tyre load over the static load, dimensionless (road holding);
+    `F_static` defaults to the tyre's (:class:`~models.tyre.TyreParams`)."""
+    from .tyre import TyreParams
+
+    F_static = TyreParams().F_static if F_static is None else F_static
+    return dynamic_tyre_load(_window(run, column, t0)[0], F_static)
+
+
+def kpi_last(run, column):
+    """The last value of a column (the air used, `reservoir.m_used`, say)."""
+    return float(np.asarray(run[column], dtype=float)[-1])
+
+
+def kpi_min(run, column, t0=0.0):
+    """The smallest value of a column from `t0` on (the lowest supply pressure)."""
+    return float(np.min(_window(run, column, t0)[0]))
+
+
+def kpi_time_saturated(run, column, lo, hi, tol=0.0, t0=0.0):
+    """Time a column spends at either limit (the regulator voltage at 0 or 10 V), s."""
+    x, fs = _window(run, column, t0)
+    return time_saturated(x, lo, hi, 1.0 / fs, tol)

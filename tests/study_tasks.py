@@ -1,0 +1,33 @@
+"""Helpers of the study tests: the reference a study's rows are checked against (one
+``cosim.simulate`` per case in a fresh interpreter, the KPIs computed there), and
+the KPI module a test study ships beside its file."""
+import numpy as np
+
+#: written beside a test study as ``casekpis.py``: shipped to the workers with it
+CASE_KPIS = '''
+import os, time
+from models.metrics import kpi_rms
+
+def misbehave(run, column):
+    """RMS of column; by the case's car.Ms: 1111 kills the worker, 2222 hangs."""
+    ms = run.meta["overrides"].get("car.Ms")
+    if ms == 1111.0:
+        os._exit(3)
+    if ms == 2222.0:
+        time.sleep(600)
+    return kpi_rms(run, column)
+'''
+
+
+def reference(system, stop, cases, kpis):
+    """Each case's KPIs and samples from plain ``cosim.simulate`` in this process:
+    ``[(kpis, {column: array})]``; ``kpis`` is ``{name: (module:function, args)}``."""
+    import cosim
+    from cosim.studies.worker import load_callable
+
+    out = []
+    for params in cases:
+        res = cosim.simulate(system, stop=stop, params=params)
+        values = {n: float(load_callable(f)(res, **args)) for n, (f, args) in kpis.items()}
+        out.append((values, {n: np.array(res.data[n]) for n in res.data.dtype.names}))
+    return out
