@@ -70,6 +70,12 @@ def test_a_study_s_rows_are_the_runs_of_its_cases(client, tmp_path):
     assert info["kpis"]["a_w"]["unit"] == "u" and info["params"]["car.Ms"]["unit"] == "kg"
     assert info["fmus"]["car"]["guid"] == cosim.inspect.resolve(cosim.load(PASSIVE)).models["car"].guid
     assert len(info["system_sha256"]) == 64 and info["versions"]["distributed"]
+    # cosim view reads the table and each case's traces as they are written
+    from cosim.view import view
+
+    page = view(tmp_path / "s.parquet", tmp_path / "s.html").read_text()
+    assert "4 cases, 0 failed" in page
+    assert len(list((tmp_path / "s_cases").glob("case_*.html"))) == 4
 
 
 def test_a_study_resumes_with_the_cases_it_lacks(client, tmp_path):

@@ -16,7 +16,7 @@ from scipy.stats import qmc
 
 from cosim.errors import StudyError
 from cosim.studies import design, optimize, spec
-from cosim.studies.plot import pareto
+from cosim.view.study import pareto
 from cosim.studies.table import ResultsTable
 from tests.fresh import ROOT
 

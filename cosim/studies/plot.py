@@ -14,21 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from ..figures import save
-
-
-def pareto(objectives, directions) -> np.ndarray:
-    """Whether each row of ``objectives`` (cases x objectives) is on the Pareto front:
-    no other row is as good in every objective and better in one (rows with a NaN
-    are not); ``directions`` ``"minimize"`` or ``"maximize"`` per column."""
-    sign = np.array([1.0 if d == "minimize" else -1.0 for d in directions])
-    cost = np.asarray(objectives, dtype=float) * sign
-    ok = np.all(np.isfinite(cost), axis=1)
-    front = np.zeros(len(cost), dtype=bool)
-    idx = np.flatnonzero(ok)
-    c = cost[idx]
-    for j, row in enumerate(c):
-        front[idx[j]] = not (np.all(c <= row, axis=1) & np.any(c < row, axis=1)).any()
-    return front
+from ..view.study import pareto
 
 
 def column(table, name) -> np.ndarray:
