@@ -11,13 +11,14 @@ client's checks (:mod:`.prepare`), the cluster and the table (:mod:`.engine`,
 """
 from __future__ import annotations
 
+from contextlib import contextmanager
 from pathlib import Path
 
 from ..errors import UsageError
 from .engine import StudyResults
 from .spec import Study, from_dict, read
 
-__all__ = ["Study", "StudyResults", "read", "run_study"]
+__all__ = ["Study", "StudyResults", "read", "run_study", "task_pool"]
 
 
 def default_out(study: Study) -> Path:
@@ -55,3 +56,21 @@ def run_study(study, out=None, *, scheduler=None, workers=None, traces=False, fr
 
         draw(result.table, prepared.info, plot, study.plot)
     return result
+
+
+@contextmanager
+def task_pool(workers=None, scheduler=None, timeout=None, dashboard=None):
+    """A :class:`~cosim.studies.engine.TaskPool` on a local cluster of ``workers``
+    processes (or the one at ``scheduler``), for runs that are not one system's cases
+    (the paper's report): ``pool.submit(key, fn, *args)``, then ``pool.collect()``
+    until ``len(pool)`` is 0; closed (its tasks cancelled) on leaving the block."""
+    from uuid import uuid4
+
+    from .engine import TaskPool, connect
+
+    with connect(scheduler, workers, dashboard) as client:
+        pool = TaskPool(client, f"cosim-task-{uuid4().hex[:8]}", timeout)
+        try:
+            yield pool
+        finally:
+            pool.close()

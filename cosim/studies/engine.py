@@ -3,7 +3,7 @@
 A local cluster by default (``workers`` processes of one thread each), or an
 existing one by its scheduler's address. The client submits one task per case
 (:func:`cosim.studies.worker.run_case`) to a worker with a free thread
-(:class:`CasePool`), collects them as they finish, writes their rows
+(:class:`TaskPool`), collects them as they finish, writes their rows
 (:class:`~cosim.studies.table.ResultsTable`) and keeps the progress bar. It watches
 each running case's time (the task reports its start, a Dask event): a case past the
 study's ``timeout`` is cancelled, its worker restarted, and the case recorded failed.
@@ -90,52 +90,66 @@ def connect(scheduler, workers: int | None, dashboard: str | None):
         cluster.close()
 
 
-class CasePool:
-    """Hand cases to workers, one per worker thread, and collect their rows.
+@dataclass
+class Outcome:
+    """How a task ended: ``ok`` with its ``value``, or not with an ``error`` (one line)."""
 
-    The client places each case on a worker of its choice (``workers=[address]``),
+    key: object
+    ok: bool
+    value: object = None
+    error: str | None = None
+    worker: str | None = None
+    wall_s: float | None = None
+
+
+class TaskPool:
+    """Hand tasks to workers, one per worker thread, and collect them as they end.
+
+    The client places each task on a worker of its choice (``workers=[address]``),
     never a second one on a worker busy with one: a worker process that dies (an
-    FMU's crash, a kill) takes only the case it was running, which the pool gives to
-    another worker, once; a case whose second worker dies too is recorded failed. A
-    case running longer than ``timeout`` is cancelled, its worker restarted (its
-    thread cannot be stopped, its process can), and the case recorded failed.
+    FMU's crash, a kill) takes only the task it was running, which the pool gives to
+    another worker, once; a task whose second worker dies too has failed. A task
+    running longer than ``timeout`` is cancelled, its worker restarted (its thread
+    cannot be stopped, its process can), and it has failed. ``fn(*args)`` runs in
+    the worker (:func:`~cosim.studies.worker.run_task`); its exception is its error.
     """
 
     ATTEMPTS = 2
 
-    def __init__(self, client, plugin_name: str, key_prefix: str, timeout: float | None):
-        self.client, self.plugin_name, self.prefix = client, plugin_name, key_prefix
-        self.timeout = timeout
-        self.queue = []      # (case, params) waiting for a worker
-        self.futures = {}    # future -> case
-        self.where = {}      # case -> worker address
-        self.params = {}     # case -> params
-        self.attempts = {}   # case -> workers tried
-        self.started = {}    # case -> monotonic start on its current worker
+    def __init__(self, client, key_prefix: str, timeout: float | None = None):
+        self.client, self.prefix, self.timeout = client, key_prefix, timeout
+        self.queue = []      # keys waiting for a worker
+        self.tasks = {}      # key -> (fn, args)
+        self.futures = {}    # future -> key
+        self.where = {}      # key -> worker address
+        self.attempts = {}   # key -> workers tried
+        self.started = {}    # key -> monotonic start on its current worker
         self.slots = {}      # worker address -> threads
         self.redone = 0
-        client.subscribe_topic(TOPIC, self._on_start)
+        self._topic = f"{TOPIC}-{key_prefix}"
+        client.subscribe_topic(self._topic, self._on_start)
 
     def _on_start(self, event):
         _, msg = event
-        self.started[int(msg["case"])] = time.monotonic()
+        self.started[msg["key"]] = time.monotonic()
 
     @property
     def running(self) -> int:
-        return sum(1 for c in self.futures.values() if c in self.started)
+        return sum(1 for k in self.futures.values() if k in self.started)
 
     def __len__(self) -> int:
         return len(self.futures) + len(self.queue)
 
-    def submit(self, case: int, params: dict) -> None:
-        self.params[case] = params
-        self.queue.append(case)
+    def submit(self, key, fn, *args) -> None:
+        """Run ``fn(*args)`` on a worker; ``key`` (an int or str) names it."""
+        self.tasks[key] = (fn, args)
+        self.queue.append(key)
 
-    def collect(self, wait: float = POLL) -> list[dict]:
-        """Rows of the cases that finished within ``wait`` seconds, failed, or timed out."""
+    def collect(self, wait: float = POLL) -> list[Outcome]:
+        """The tasks that ended within ``wait`` seconds, failed, or timed out."""
         from distributed import wait as dwait
 
-        rows = self._check_workers()
+        ended = self._check_workers()
         self._dispatch()
         if self.futures:
             try:
@@ -145,103 +159,136 @@ class CasePool:
                 finished = ()
             for fut in finished:
                 if fut in self.futures:
-                    row = self._row(fut, self._forget(fut))
-                    if row is not None:
-                        rows.append(row)
+                    out = self._outcome(fut)
+                    if out is not None:
+                        ended.append(out)
         elif self.queue:
             time.sleep(wait)  # no worker yet: wait for one
-        return rows + self._timed_out()
+        return ended + self._timed_out()
 
-    def _forget(self, fut) -> int:
-        case = self.futures.pop(fut)
-        self.where.pop(case, None)
-        self.started.pop(case, None)
-        return case
+    def _forget(self, fut):
+        key = self.futures.pop(fut)
+        return key, self.where.pop(key, None), self.started.pop(key, None)
 
     def _dispatch(self) -> None:
+        from .worker import run_task
+
         busy = {}
-        for case in self.futures.values():
-            busy[self.where[case]] = busy.get(self.where[case], 0) + 1
+        for key in self.futures.values():
+            busy[self.where[key]] = busy.get(self.where[key], 0) + 1
         free = [w for w, n in self.slots.items() for _ in range(n - busy.get(w, 0))]
         while self.queue and free:
-            case, worker = self.queue.pop(0), free.pop(0)
-            attempt = self.attempts.get(case, 0) + 1
-            self.attempts[case] = attempt
-            fut = self.client.submit(run_case, self.plugin_name, case, self.params[case],
-                                     key=f"{self.prefix}-{case}-{attempt}", pure=False,
+            key, worker = self.queue.pop(0), free.pop(0)
+            attempt = self.attempts.get(key, 0) + 1
+            self.attempts[key] = attempt
+            fn, args = self.tasks[key]
+            fut = self.client.submit(run_task, self._topic, key, fn, *args,
+                                     key=f"{self.prefix}-{key}-{attempt}", pure=False,
                                      workers=[worker], allow_other_workers=False)
-            self.futures[fut] = case
-            self.where[case] = worker
+            self.futures[fut] = key
+            self.where[key] = worker
 
-    def _check_workers(self) -> list[dict]:
-        """Follow the workers that came and went; a case on a gone one is given to
-        another worker, or recorded failed if it was its second."""
+    def _again(self, key) -> None:
+        self.queue.insert(0, key)
+        self.redone += 1
+
+    def _failed(self, key, worker, error, wall=None) -> Outcome:
+        del self.tasks[key]
+        return Outcome(key, False, error=error, worker=worker, wall_s=wall)
+
+    def _check_workers(self) -> list[Outcome]:
+        """Follow the workers that came and went; a task on a gone one is given to
+        another worker, or has failed if it was its second."""
         self.slots = dict(self.client.nthreads())
-        rows = []
-        for fut, case in list(self.futures.items()):
-            worker = self.where[case]
-            if worker in self.slots:
+        ended = []
+        for fut, key in list(self.futures.items()):
+            if self.where[key] in self.slots:
                 continue
-            self._forget(fut)
+            _, worker, _ = self._forget(fut)
             fut.cancel()
-            if self.attempts[case] < self.ATTEMPTS:
-                self.queue.insert(0, case)
-                self.redone += 1
+            if self.attempts[key] < self.ATTEMPTS:
+                self._again(key)
             else:
-                rows.append(self._failed(case, worker, "the worker process died running "
-                                         f"this case, {self.attempts[case]} times (an FMU "
-                                         "crashed?)"))
-        return rows
+                ended.append(self._failed(key, worker, "the worker process died running "
+                                          f"it, {self.attempts[key]} times (an FMU crashed?)"))
+        return ended
 
-    def _failed(self, case, worker, error, wall=None) -> dict:
-        return {"case": case, "status": "failed", "error": error, "wall_s": wall,
-                "worker": worker, "_params": self.params.pop(case)}
-
-    def _row(self, fut, case) -> dict | None:
-        if fut.status == "finished":
-            try:
-                row = fut.result()
-            except Exception:  # noqa: BLE001 - its worker went away before we got it
-                self.attempts[case] -= 1  # not the case's fault: run it again
-                self.queue.insert(0, case)
-                self.redone += 1
-                fut.release()
-                return None
-            row["_params"] = self.params.pop(case)
-        else:
+    def _outcome(self, fut) -> Outcome | None:
+        key, worker, t0 = self._forget(fut)
+        wall = None if t0 is None else time.monotonic() - t0
+        try:
+            if fut.status == "finished":
+                try:
+                    value = fut.result()
+                except Exception:  # noqa: BLE001 - its worker went away before we got it
+                    self.attempts[key] -= 1  # not the task's fault: run it again
+                    self._again(key)
+                    return None
+                del self.tasks[key]
+                return Outcome(key, True, value, worker=worker, wall_s=wall)
             exc = fut.exception()
-            row = self._failed(case, None, f"{type(exc).__name__}: {' '.join(str(exc).split())}")
-        fut.release()
-        return row
+            return self._failed(key, worker, f"{type(exc).__name__}: "
+                                f"{' '.join(str(exc).split())}", wall)
+        finally:
+            fut.release()
 
-    def _timed_out(self) -> list[dict]:
+    def _timed_out(self) -> list[Outcome]:
         if self.timeout is None:
             return []
-        now, rows = time.monotonic(), []
-        for fut, case in list(self.futures.items()):
-            t0 = self.started.get(case)
+        now, ended = time.monotonic(), []
+        for fut, key in list(self.futures.items()):
+            t0 = self.started.get(key)
             if t0 is None or now - t0 < self.timeout:
                 continue
-            worker = self.where[case]
-            self._forget(fut)
+            _, worker, _ = self._forget(fut)
             fut.cancel()
-            try:  # the case's thread cannot be stopped: its process can
+            try:  # the task's thread cannot be stopped: its process can
                 self.client.restart_workers([worker], raise_for_error=False)
             except Exception as exc:  # noqa: BLE001 - a worker without a nanny, say
                 logging.getLogger("cosim.study").warning("could not restart %s: %s", worker, exc)
             self.slots.pop(worker, None)
-            rows.append(self._failed(case, worker, f"timed out after {self.timeout:g} s "
-                                     "(worker restarted)", now - t0))
-        return rows
+            ended.append(self._failed(key, worker, f"timed out after {self.timeout:g} s "
+                                      "(worker restarted)", now - t0))
+        return ended
 
     def close(self) -> None:
-        self.client.unsubscribe_topic(TOPIC)
-
-    def cancel_all(self) -> None:
         for fut in self.futures:
             fut.cancel()
         self.futures.clear()
         self.queue.clear()
+        self.client.unsubscribe_topic(self._topic)
+
+
+class CasePool:
+    """The study's cases on a :class:`TaskPool`: ``submit(case, params)``, and rows."""
+
+    def __init__(self, pool: TaskPool, plugin_name: str):
+        self.pool, self.plugin_name = pool, plugin_name
+        self.params = {}
+
+    @property
+    def running(self) -> int:
+        return self.pool.running
+
+    def __len__(self) -> int:
+        return len(self.pool)
+
+    def submit(self, case: int, params: dict) -> None:
+        self.params[case] = params
+        self.pool.submit(case, run_case, self.plugin_name, case, params)
+
+    def collect(self) -> list[dict]:
+        rows = []
+        for out in self.pool.collect():
+            if out.ok:
+                row = out.value
+            else:
+                row = {"case": out.key, "status": "failed", "error": out.error,
+                       "wall_s": out.wall_s}
+            row["worker"] = out.worker
+            row["_params"] = self.params.pop(out.key)
+            rows.append(row)
+        return rows
 
 
 def run(prepared, out, *, scheduler=None, workers=None, traces=False, fresh=False,
@@ -268,7 +315,8 @@ def run(prepared, out, *, scheduler=None, workers=None, traces=False, fresh=Fals
             log(f"{study.name}: {total} cases, {len(finished)} in {out} already; "
                 f"Dask dashboard: {dash}")
             client.register_plugin(plugin)
-            pool = CasePool(client, plugin.name, f"cosim-case-{digest[:10]}", study.timeout)
+            tasks = TaskPool(client, f"cosim-case-{digest[:10]}", study.timeout)
+            pool = CasePool(tasks, plugin.name)
             bar = Progress(total, len(finished), enabled=progress)
 
             def keep_row(row):
@@ -289,13 +337,10 @@ def run(prepared, out, *, scheduler=None, workers=None, traces=False, fresh=Fals
 
                     run_trials(prepared, pool, rows, finished, keep_row, bar,
                                sum(client.nthreads().values()))
-            except BaseException:
-                pool.cancel_all()
-                raise
             finally:
-                counts["redone"] = pool.redone
+                counts["redone"] = tasks.redone
                 bar.close()
-                pool.close()
+                tasks.close()
                 try:
                     client.unregister_worker_plugin(plugin.name)
                 except Exception:  # noqa: BLE001,S110 - workers already gone

@@ -82,6 +82,9 @@ def run_trials(prepared, pool, rows, finished, keep_row, bar, threads) -> None:
     ostudy = new_study(opt, objectives)
     old = {c: r for c, r in rows.items() if c in finished}
     tell_finished(ostudy, old, dists, objectives)
+    if not rows:
+        for params in opt.enqueue:
+            ostudy.enqueue_trial(params)
     next_case = max(rows, default=-1) + 1
     count = len(old)
     parallel = opt.parallel or max(1, threads)

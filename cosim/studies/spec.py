@@ -23,7 +23,7 @@ A study is a TOML file (or the same keys as a dict from Python)::
 
     [optimize]                             # instead of grid/sample: Optuna
     sampler = "nsga2"                      # nsga2 | tpe | random
-    trials = 64
+    trials = 64                            # enqueue = [{...}]: tried first
     [optimize.params]
     "lqr.rho1" = {low = 1e2, high = 1e8, log = true}
 
@@ -120,6 +120,8 @@ class Optimize:
     population: int | None = None
     #: trials in flight at once (default: the cluster's worker threads)
     parallel: int | None = None
+    #: parameter sets tried first (a known design, to compare the search with)
+    enqueue: tuple = ()
 
 
 @dataclass(frozen=True)
@@ -401,7 +403,7 @@ def _sample(table, where):
 
 
 def _optimize(table, where):
-    known = ("sampler", "trials", "seed", "population", "parallel", "params")
+    known = ("sampler", "trials", "seed", "population", "parallel", "enqueue", "params")
     for key in table:
         if key not in known:
             raise StudyError(where(f"optimize.{key}", f"unknown key (known: {', '.join(known)})"))
@@ -410,14 +412,22 @@ def _optimize(table, where):
         raise StudyError(where("optimize.sampler",
                                f"{sampler!r}: expected one of {', '.join(SAMPLERS)}"))
     population = _integer(table, "population", where, "optimize", 2, None)
-    return Optimize(sampler=sampler,
+    factors = _factors(_table(table, "params", lambda k, m: where(f"optimize.{k}", m)),
+                       "optimize.params", where, allow_dist=False)
+    enqueue = table.get("enqueue", [])
+    names = {f.name for f in factors}
+    if not isinstance(enqueue, list) or not all(isinstance(e, dict) for e in enqueue):
+        raise StudyError(where("optimize.enqueue", "expected a list of tables of parameters"))
+    for e in enqueue:
+        if set(e) != names:
+            raise StudyError(where("optimize.enqueue", f"each entry sets exactly the varied "
+                                   f"parameters ({', '.join(sorted(names))})"))
+    return Optimize(sampler=sampler, enqueue=tuple(enqueue),
                     trials=_integer(table, "trials", where, "optimize", required=True),
                     seed=_integer(table, "seed", where, "optimize", 0),
                     population=population,
                     parallel=_integer(table, "parallel", where, "optimize", 1, None),
-                    factors=_factors(_table(table, "params",
-                                            lambda k, m: where(f"optimize.{k}", m)),
-                                     "optimize.params", where, allow_dist=False))
+                    factors=factors)
 
 
 def _kpis(table, where):

@@ -25,8 +25,8 @@ from pathlib import Path
 
 from distributed import WorkerPlugin
 
-#: the topic of the events a case sends when it starts (the client's "running" count
-#: and its per-case timeout read them)
+#: the prefix of the topic of the events a task sends when it starts (the client's
+#: "running" count and its per-task timeout read them)
 TOPIC = "cosim-study"
 
 
@@ -146,11 +146,18 @@ class StudyPlugin(WorkerPlugin):
 
 
 def run_case(plugin_name: str, case: int, params: dict) -> dict:
-    """The task of one case on a Dask worker."""
+    """One case of the study whose plugin is ``plugin_name``: its row."""
+    from distributed import get_worker
+
+    return get_worker().plugins[plugin_name].run(case, params)
+
+
+def run_task(topic: str, key, fn, *args):
+    """A task of :class:`~cosim.studies.engine.TaskPool` on a Dask worker: tells the
+    client it started (a Dask event on ``topic``: its running count and timeout read
+    them), then ``fn(*args)``."""
     from distributed import get_worker
 
     worker = get_worker()
-    worker.log_event(TOPIC, {"case": case, "worker": worker.address, "pid": os.getpid()})
-    row = worker.plugins[plugin_name].run(case, params)
-    row["worker"] = worker.address
-    return row
+    worker.log_event(topic, {"key": key, "worker": worker.address, "pid": os.getpid()})
+    return fn(*args)

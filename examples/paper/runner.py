@@ -1,17 +1,18 @@
-"""Run the report's co-simulations in parallel worker processes, each FMU run in a fresh one.
+"""Run the report's co-simulations on the study engine's worker processes.
 
-PythonFMU FMUs share the interpreter of their host, so the project runs every FMU
-simulation in a new process (spawn context, one task per child). At most two workers:
-the demo's machine has two cores. A run may depend on another (the pressure replay of
-the paper replays the force demand of the ideal-actuator run): it is submitted as soon
-as its parent has finished, so independent runs keep both workers busy.
+The runs go to a local Dask cluster (:func:`cosim.studies.task_pool`, the engine of
+``cosim study``): worker processes of one thread each, which run one co-simulation
+after another (the FMUs of one run are freed before the next; our FMUs' bundled
+packages have names unique to their build and unit, so runs in one interpreter do not
+see each other's modules). At most two workers: the demo's machine has two cores. A
+run may depend on another (the pressure replay of the paper replays the force demand
+of the ideal-actuator run): it is submitted as soon as its parent has finished, so
+independent runs keep both workers busy. A worker that dies is replaced and its run
+given to the other.
 """
 from __future__ import annotations
 
-import multiprocessing
-import sys
 import time
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
@@ -80,8 +81,8 @@ def simulate_to_arrays(system, stop, step, params, record):
     try:
         res = cosim.simulate(system, stop=stop, step=step, params=params, record=record)
     except CosimError as exc:
-        # Returned, not raised: after an FMU error the FMU's own clean-up at process
-        # exit can take the worker down before a raised exception reaches the parent.
+        # Returned, not raised: the error is the run's, not the worker's, and a user
+        # error's class need not unpickle on the other side.
         return {"_error": str(exc)}
     data = res.data
     out = {name: np.array(data[name]) for name in data.dtype.names}
@@ -93,12 +94,12 @@ def simulate_to_arrays(system, stop, step, params, record):
 
 
 def _submit(pool, run):
-    return pool.submit(simulate_to_arrays, run.system, run.stop, run.step,
-                       dict(run.params), list(run.record))
+    pool.submit(run.name, simulate_to_arrays, run.system, run.stop, run.step,
+                dict(run.params), list(run.record))
 
 
 def run_all(runs, workers=2, log=None):
-    """Run `runs` (respecting ``after``) in up to `workers` fresh processes.
+    """Run `runs` (respecting ``after``) on up to `workers` worker processes.
 
     Parameters
     ----------
@@ -118,34 +119,28 @@ def run_all(runs, workers=2, log=None):
     PaperError
         If a run fails; one line naming the run, with the first line of its error.
     """
+    from cosim.studies import task_pool
+
     log = log or (lambda s: print(s, flush=True))
     by_name = {r.name: r for r in runs}
     for r in runs:
         if r.after is not None and r.after not in by_name:
             raise PaperError(f"paper: run {r.name!r} waits for unknown run {r.after!r}")
-    ctx = multiprocessing.get_context("spawn")
-    done, pending, results = 0, {}, {}
+    done, results = 0, {}
     waiting = [r for r in runs if r.after is not None]
     t_start = time.perf_counter()
-    kwargs = {"max_tasks_per_child": 1} if sys.version_info >= (3, 11) else {}
-    with ProcessPoolExecutor(max_workers=min(workers, 2), mp_context=ctx, **kwargs) as pool:
+    with task_pool(workers=max(1, min(workers, 2))) as pool:
         for r in runs:
             if r.after is None:
-                pending[_submit(pool, r)] = r
-        while pending:
-            finished, _ = wait(pending, return_when=FIRST_COMPLETED)
-            for fut in finished:
-                r = pending.pop(fut)
-                try:
-                    res = fut.result()
-                    if "_error" in res:
-                        raise PaperError(res["_error"])
-                    results[r.name] = {r.rename.get(k, k): v for k, v in res.items()}
-                except Exception as exc:  # a worker's failure, named by run
-                    for f in pending:
-                        f.cancel()
-                    first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
-                    raise PaperError(f"paper: run {r.name!r} failed: {first}") from exc
+                _submit(pool, r)
+        while len(pool):
+            for out in pool.collect():
+                r = by_name[out.key]
+                error = out.error if not out.ok else out.value.get("_error")
+                if error is not None:
+                    first = (str(error).strip().splitlines() or ["failed"])[0]
+                    raise PaperError(f"paper: run {r.name!r} failed: {first}")
+                results[r.name] = {r.rename.get(k, k): v for k, v in out.value.items()}
                 done += 1
                 log(f"[{done:2d}/{len(runs)}] {r.label or r.name:<55s} "
                     f"{results[r.name]['_wall']:5.1f} s  (elapsed {time.perf_counter() - t_start:5.1f} s)")
@@ -153,7 +148,7 @@ def run_all(runs, workers=2, log=None):
                     waiting.remove(child)
                     if child.prepare is not None:
                         child.prepare(results[r.name])
-                    pending[_submit(pool, child)] = child
+                    _submit(pool, child)
     return results
 
 
