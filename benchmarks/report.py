@@ -196,6 +196,10 @@ def render(results):
         parts.append(targets_section(results.get("examples", []), results["tools"]))
     if "profile" in results:
         parts.append(profile_section(results["profile"]))
+    if "studies" in results:
+        from .studies import section as studies_section
+
+        parts.append(studies_section(results["studies"]))
     if "view" in results:
         from .view import section
 

@@ -19,7 +19,7 @@ from pathlib import Path
 from benchmarks import measure, report
 from benchmarks.timing import ROOT, python_cmd, run_process
 
-SECTIONS = ("examples", "tools", "monolithic", "scaling", "profile", "view")
+SECTIONS = ("examples", "tools", "monolithic", "scaling", "profile", "view", "studies")
 #: seconds each measurement may take (sum ≈ 290 s at most; about 150 s on the reference machine)
 BUDGETS = {"example": 18.0, "tools": 55.0, "monolithic": 20.0, "scaling": 45.0,
            "profile": 30.0}
@@ -54,7 +54,7 @@ def _check_fmus():
 
 
 def run(out, only=SECTIONS, repeats=3, stop=20.0, scaling_stop=2.0, ns=(1, 4, 16, 64),
-        profile_stop=1.0, scale=1.0, tools_stop=10.0):
+        profile_stop=1.0, scale=1.0, tools_stop=10.0, study_cases=200):
     """Run the selected sections; return the results dict (also written to ``out``)."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -86,6 +86,10 @@ def run(out, only=SECTIONS, repeats=3, stop=20.0, scaling_stop=2.0, ns=(1, 4, 16
         from benchmarks import view
 
         res["view"] = view.measure(out)
+    if "studies" in only:  # whole studies of study_cases runs: minutes, not budgeted
+        from benchmarks import studies
+
+        res["studies"] = studies.measure(study_cases, out)
     res["machine"]["load_end"] = "%.1f %.1f %.1f" % os.getloadavg()
     res["elapsed"] = time.perf_counter() - t0
     (out / "results.json").write_text(json.dumps(res, indent=1))
@@ -104,6 +108,8 @@ def main(argv=None):
     ap.add_argument("--ns", default="1,4,16,64", help="numbers of cars of section 4")
     ap.add_argument("--only", default=",".join(SECTIONS),
                     help=f"comma-separated sections of {', '.join(SECTIONS)}")
+    ap.add_argument("--study-cases", type=int, default=200,
+                    help="cases of the studies section (the targets are for 200)")
     ap.add_argument("--budget-scale", type=float, default=1.0,
                     help="multiply every measurement's time budget (more repeats)")
     args = ap.parse_args(argv)
@@ -120,7 +126,7 @@ def main(argv=None):
         return 2
     _check_fmus()
     run(args.out, only, args.repeats, args.stop, args.scaling_stop, ns,
-        scale=args.budget_scale, tools_stop=args.tools_stop)
+        scale=args.budget_scale, tools_stop=args.tools_stop, study_cases=args.study_cases)
     print((Path(args.out) / "results.md").read_text())
     return 0
 

@@ -82,8 +82,9 @@ def run_master(path, stop, step=None, instrument=False, record=None):
     return out
 
 
-def run_libcosim(path, stop, step):
-    """Run an .ssd/.ssp in libcosim with base step ``step`` (s); return timings (s)."""
+def run_libcosim(path, stop, step, params=()):
+    """Run an .ssd/.ssp in libcosim with base step ``step`` (s) and start values
+    ``params`` (``"component.variable=value"``); return timings (s)."""
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
 
@@ -93,12 +94,25 @@ def run_libcosim(path, stop, step):
     # down from the base step, so the exported SSD sets the base to the fastest rate
     ex = (CosimExecution.from_ssp_file(str(path)) if step is None else
           CosimExecution.from_ssp_file(str(path), step_size=round(step * 1e9)))
+    for item in params:
+        _libcosim_start_value(ex, *item.split("=", 1))
     t1 = time.perf_counter()
     if not ex.simulate_until(round(stop * 1e9)):
         raise SystemExit(f"libcosim: {path}: the run failed before {stop} s")
     t2 = time.perf_counter()
     return {"setup": t1 - t0, "stepping": t2 - t1, "slaves": ex.num_slaves(),
             "time": ex.status().current_time / 1e9}
+
+
+def _libcosim_start_value(ex, name, text):
+    """Set ``component.variable`` to ``text`` (typed by the variable) before the run."""
+    comp, var = name.split(".", 1)
+    index = ex.slave_index_from_instance_name(comp)
+    v = next(v for v in ex.slave_variables(index) if v.name.decode() == var)
+    kind = {0: "real", 1: "integer", 2: "string", 3: "boolean"}[int(v.type)]
+    value = {"real": float, "integer": int, "boolean": lambda t: t.lower() == "true",
+             "string": str}[kind](text)
+    getattr(ex, f"{kind}_initial_value")(index, v.reference, value)
 
 
 def main(argv=None):
@@ -108,11 +122,12 @@ def main(argv=None):
     ap.add_argument("--stop", type=float, required=True)
     ap.add_argument("--step", type=float)
     ap.add_argument("--instrument", action="store_true")
+    ap.add_argument("--param", action="append", default=[], help="libcosim: COMPONENT.VAR=VALUE")
     args = ap.parse_args(argv)
     if args.mode == "master":
         out = run_master(args.system, args.stop, args.step, args.instrument)
     else:
-        out = run_libcosim(args.system, args.stop, args.step)
+        out = run_libcosim(args.system, args.stop, args.step, args.param)
     print(json.dumps(out))
 
 

@@ -123,6 +123,27 @@ def test_report_verdicts_follow_the_numbers():
     assert "- our master (cosim.simulate): a run failed: `corrupted heap`" in section
 
 
+def test_the_study_model_and_verdicts_follow_the_numbers():
+    from benchmarks import studies
+
+    res = {"cases": 200, "stop": 5.0, "load_start": "1 1 1", "load_end": "1 1 1",
+           "stepping": {"stepping": 0.25, "simulate": 0.4},
+           "dask2": {"wall": 30.0, "running": 27.0, "startup": 3.0, "slot": 0.26,
+                     "case_median": 0.255},
+           "dask1": {"wall": 57.0, "running": 54.0, "startup": 3.0, "slot": 0.27,
+                     "case_median": 0.255},
+           "cosim_run": {"wall": 80.0}, "libcosim": {"wall": 110.0},
+           "overhead": {"tasks": 400, "pool_per_task": 0.001, "map_per_task": 0.0005}}
+    m = studies.model(res, nodes=100, cores=2, cases=10_000)
+    assert m["compute_s"] == pytest.approx(10_000 * 0.26 / 200)
+    assert m["scheduler_s"] == pytest.approx(10.0) and m["limit"] == "compute"
+    assert studies.model(res, nodes=10_000)["limit"] == "scheduler"  # 20 000 workers
+    res["model"] = m
+    text = studies.section(res)
+    assert "4 % of 0.250 s: **met**" in text and "2.00x (running phase): **met**" in text
+    assert "2.67x: **met**" in text and "3.67x: **not met**" in text
+
+
 def test_bad_section_is_one_line_error(capsys):
     assert bench_run.main(["--only", "nope"]) == 2
     err = capsys.readouterr().err.strip()

@@ -13,6 +13,7 @@ another; a case that has taken two workers with it is recorded failed.
 from __future__ import annotations
 
 import logging
+import math
 import time
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -25,6 +26,8 @@ from .worker import TOPIC, StudyPlugin, run_case
 
 #: how often the client looks at the running cases (timeouts, the progress bar), s
 POLL = 0.25
+#: how often it asks the scheduler which workers there are, s
+WORKERS_EVERY = 1.0
 
 
 @dataclass
@@ -123,8 +126,10 @@ class TaskPool:
         self.futures = {}    # future -> key
         self.where = {}      # key -> worker address
         self.attempts = {}   # key -> workers tried
+        self.sent = {}       # key -> times handed to a worker
         self.started = {}    # key -> monotonic start on its current worker
         self.slots = {}      # worker address -> threads
+        self._seen = -math.inf  # when the workers were last asked for
         self.redone = 0
         self._topic = f"{TOPIC}-{key_prefix}"
         client.subscribe_topic(self._topic, self._on_start)
@@ -181,9 +186,10 @@ class TaskPool:
             key, worker = self.queue.pop(0), free.pop(0)
             attempt = self.attempts.get(key, 0) + 1
             self.attempts[key] = attempt
+            self.sent[key] = self.sent.get(key, 0) + 1
             fn, args = self.tasks[key]
             fut = self.client.submit(run_task, self._topic, key, fn, *args,
-                                     key=f"{self.prefix}-{key}-{attempt}", pure=False,
+                                     key=f"{self.prefix}-{key}-{self.sent[key]}", pure=False,
                                      workers=[worker], allow_other_workers=False)
             self.futures[fut] = key
             self.where[key] = worker
@@ -198,15 +204,23 @@ class TaskPool:
 
     def _check_workers(self) -> list[Outcome]:
         """Follow the workers that came and went; a task on a gone one is given to
-        another worker, or has failed if it was its second."""
+        another worker, or has failed if it was its second (asked at most every
+        :data:`WORKERS_EVERY` s: a round trip to the scheduler)."""
+        now = time.monotonic()
+        if now - self._seen < WORKERS_EVERY and self.slots:
+            return []
+        self._seen = now
         self.slots = dict(self.client.nthreads())
         ended = []
         for fut, key in list(self.futures.items()):
             if self.where[key] in self.slots:
                 continue
-            _, worker, _ = self._forget(fut)
+            _, worker, t0 = self._forget(fut)
             fut.cancel()
-            if self.attempts[key] < self.ATTEMPTS:
+            if t0 is None and self.sent[key] <= 3 * self.ATTEMPTS:
+                self.attempts[key] -= 1  # it had not started there: no attempt of its own
+                self.queue.insert(0, key)
+            elif self.attempts[key] < self.ATTEMPTS:
                 self._again(key)
             else:
                 ended.append(self._failed(key, worker, "the worker process died running "
