@@ -147,6 +147,94 @@ def simulate(system_or_path, stop=None, step=None, params=None, record=None,
     return Results(memory.data, {"time": "s", **memory.units}, meta)
 
 
+class Simulator:
+    """One system's FMUs instantiated once and run again and again (a study's worker).
+
+    The first :meth:`run` loads and instantiates the FMUs; every later one resets
+    every slave (``fmi2Reset``, :meth:`cosim.algorithm.FixedStepAlgorithm.reset`) and
+    initializes it with that run's parameters: a run equals a fresh
+    :func:`simulate` with the same parameters to the last bit (the slave protocol's
+    guarantee, tests/test_algorithm.py). A run that fails frees the instances; the
+    next one starts afresh.
+
+    Parameters
+    ----------
+    system : System or str or Path
+    stop, step, start, record, algorithm, rtol, atol, max_iter
+        As for :func:`simulate`, the same for every run.
+    """
+
+    def __init__(self, system, stop=None, step=None, record=None, algorithm="gauss-seidel",
+                 *, start=None, rtol=1e-10, atol=1e-12, max_iter=100):
+        from . import inspect
+
+        given = system
+        if isinstance(system, (str, Path)):
+            system = load(system)
+        elif not isinstance(system, System):
+            raise UsageError(f"Simulator: expected a cosim.System or the path of an "
+                             f".ssd/.ssp, not {type(system).__name__}")
+        self.identity = _identity(given, system)
+        self.base = copy.deepcopy(system)
+        inspect.resolve(self.base, algorithm).raise_if_errors()
+        self.start, self.stop, self.step = _times(self.base, start, stop, step)
+        self.record = [record] if isinstance(record, str) else record
+        self.algorithm = algorithm
+        self.options = {"rtol": rtol, "atol": atol, "max_iter": max_iter}
+        self.runs = 0  # runs on the current instances
+        self._slaves = self._alg = None
+
+    def run(self, params=None, observers=()) -> Results:
+        """One run with ``params`` (as :func:`simulate` takes them)."""
+        from . import inspect
+
+        params = _param_dict(params)
+        system = copy.deepcopy(self.base)
+        _apply_params(system, params)
+        report = inspect.resolve(system, self.algorithm)
+        report.raise_if_errors()
+        parameters = {name: dict(comp.parameters) for name, comp in system.components.items()}
+        overrides = {name: system.components[c].parameters[v]
+                     for name, (c, v) in ((n, split_name(n)) for n in params)}
+        meta = _provenance(system, self.identity, report.models, self.start, self.stop,
+                           self.step, self.algorithm, parameters, overrides)
+        if self._alg is None:
+            self._open(system, report)
+        else:
+            self._alg.reset()
+        memory = MemoryRecorder()
+        try:
+            Execution(self._alg, [memory, *observers], meta, free_slaves=False).run(
+                self.start, self.stop, parameters)
+        except BaseException:
+            self.close()  # an instance after an error may not be reset: start afresh
+            raise
+        self.runs += 1
+        return Results(memory.data, {"time": "s", **memory.units}, meta)
+
+    def _open(self, system, report) -> None:
+        slaves = _Slaves(system, report.models)
+        self._alg = FixedStepAlgorithm(
+            slaves.__enter__(), report.models, report.connections, self.step,
+            rates={n: c.rate for n, c in system.components.items()},
+            algorithm=self.algorithm, record=_record_list(self.record, report.models),
+            **self.options)
+        self._slaves, self.runs = slaves, 0
+
+    def close(self) -> None:
+        """Free the instances (the next run instantiates again)."""
+        slaves, self._slaves, self._alg = self._slaves, None, None
+        if slaves is not None:
+            slaves.__exit__(None, None, None)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+        return False
+
+
 def study(study, out=None, *, scheduler=None, workers=None, traces=False, fresh=False,
           retry_failed=False, progress=False, plot=None, dashboard=":8787", log=None):
     """Run a design study (many runs of one system) on a Dask cluster.
@@ -411,4 +499,4 @@ class _Slaves:
         return False
 
 
-__all__ = ["Results", "load", "save", "simulate", "study", "CosimWarning", "CosimError"]
+__all__ = ["Results", "Simulator", "load", "save", "simulate", "study", "CosimWarning", "CosimError"]

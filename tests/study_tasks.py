@@ -31,3 +31,23 @@ def reference(system, stop, cases, kpis):
         values = {n: float(load_callable(f)(res, **args)) for n, (f, args) in kpis.items()}
         out.append((values, {n: np.array(res.data[n]) for n in res.data.dtype.names}))
     return out
+
+
+def warm_and_fresh(system, stop, cases):
+    """Each case run on one :class:`cosim.api.Simulator` (a failing case among them),
+    and each as a fresh :func:`cosim.simulate`: ``[(warm bytes or error, fresh bytes or
+    error)]`` and how many runs the simulator's last instances made."""
+    import cosim
+    from cosim.api import Simulator
+
+    def attempt(fn):
+        try:
+            return fn().data.tobytes()
+        except cosim.CosimError as exc:
+            return str(exc)
+
+    with Simulator(system, stop=stop) as sim:
+        warm = [attempt(lambda p=p: sim.run(p)) for p in cases]
+        runs = sim.runs
+    fresh = [attempt(lambda p=p: cosim.simulate(system, stop=stop, params=p)) for p in cases]
+    return list(zip(warm, fresh)), runs

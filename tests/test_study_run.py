@@ -78,6 +78,17 @@ def test_a_study_s_rows_are_the_runs_of_its_cases(client, tmp_path):
     assert len(list((tmp_path / "s_cases").glob("case_*.html"))) == 4
 
 
+def test_a_warm_simulator_s_runs_equal_fresh_runs_bit_for_bit():
+    """One set of instances, reset between cases, a failing case among them."""
+    cases = [{"car.Ms": 2000.0}, {"car.Ms": 2600.0, "road.t0": 0.05}, {"car.Ms": -1.0},
+             {"car.Ms": 2000.0}, {}]
+    pairs, runs = run_fresh("tests.study_tasks:warm_and_fresh", str(PASSIVE), STOP, cases)
+    for (warm, fresh), case in zip(pairs, cases):
+        assert warm == fresh, case
+    assert isinstance(pairs[2][0], str) and "Ms must be > 0" in pairs[2][0]
+    assert runs == 2  # the failure freed the instances; the last two runs shared new ones
+
+
 def test_a_study_resumes_with_the_cases_it_lacks(client, tmp_path):
     out = tmp_path / "r.parquet"
     keys = _study(grid={"car.Ms": [2000.0, 2200.0, 2400.0]})

@@ -4,8 +4,10 @@ The client ships the system as an ``.ssp`` archive (the FMUs inside) in a worker
 plugin (:class:`StudyPlugin`): the scheduler hands a registered plugin to every
 worker, also to one that joins or is restarted later, so no shared file system is
 assumed. The plugin writes the archive into the worker's temporary directory once,
-with the study's own KPI modules beside it, and keeps the loaded system and the KPI
-callables; :func:`run_case` runs one case with them and returns its row.
+with the study's own KPI modules beside it, and keeps the loaded system, the KPI
+callables and the system's instantiated FMUs (a :class:`cosim.api.Simulator`: each
+case after the first is an ``fmi2Reset`` and a new initialization, not a new load);
+:func:`run_case` runs one case with them and returns its row.
 
 Workers run one thread per process (PythonFMU FMUs share their host's interpreter,
 and an FMU that crashes takes its process with it: the nanny starts a new one, and
@@ -80,6 +82,7 @@ class StudyPlugin(WorkerPlugin):
         self.dir = None
         self._system = None
         self._callables = None
+        self._simulator = None
 
     def setup(self, worker=None):
         self.dir = Path(tempfile.mkdtemp(prefix="cosim-study-"))
@@ -93,12 +96,14 @@ class StudyPlugin(WorkerPlugin):
         # the worker's start-up (imports, the system's model descriptions, the KPIs)
         # before its first case, so that a case's time and timeout are its own
         try:
-            self.system()
+            self.simulator()
             self.callables()
         except Exception:  # noqa: BLE001,S110 - the first case reports it, by name
             pass
 
     def teardown(self, worker=None):
+        if self._simulator is not None:
+            self._simulator.close()
         if self.dir is not None:
             mods = str(self.dir / "modules")
             if mods in sys.path:
@@ -112,6 +117,16 @@ class StudyPlugin(WorkerPlugin):
             self._system = cosim.load(self.dir / "system.ssp")
         return self._system
 
+    def simulator(self):
+        """The worker's instances of the system's FMUs, kept from case to case."""
+        if self._simulator is None:
+            from cosim.api import Simulator
+
+            s = self.settings
+            self._simulator = Simulator(self.system(), stop=s["stop"], step=s["step"],
+                                        record=s["record"], algorithm=s["algorithm"])
+        return self._simulator
+
     def callables(self):
         if self._callables is None:
             self._callables = {n: load_callable(k.function)
@@ -121,16 +136,13 @@ class StudyPlugin(WorkerPlugin):
     def run(self, case: int, params: dict) -> dict:
         """One case: its row (``status``, ``error``, ``wall_s``, KPIs) and, with
         traces kept, its time series as ``_traces`` (data, units, sidecar)."""
-        import cosim
         from cosim.errors import CosimError
 
         s = self.settings
         row = {"case": case, "status": "done", "error": None}
         t0 = time.perf_counter()
         try:
-            res = cosim.simulate(self.system(), stop=s["stop"], step=s["step"],
-                                 params={**s["params"], **params},
-                                 record=s["record"], algorithm=s["algorithm"])
+            res = self.simulator().run({**s["params"], **params})
             row.update(kpi_values(s["kpis"], self.callables(), res))
             if s["traces"]:
                 row["_traces"] = (res.data, dict(res.units),
