@@ -8,10 +8,13 @@ The same cases, whole study against whole study:
 - libcosim processes two at a time (``benchmarks.worker libcosim`` on the exported
   .ssp, the seed set as a start value), one per case.
 
-And the parts of a case: the run's own stepping (one instrumented run in a fresh
-process), the case in the worker (the table's ``wall_s``: set-up, run, KPIs), the
-slot a case holds on a worker in the study (its wall x workers / cases), Dask's task
-overhead (no-op tasks through the study's TaskPool, and through ``client.map``).
+And the parts of a case: on a warm worker (cases one after the other on one
+:class:`cosim.api.Simulator`, in a fresh process) the whole case and its stepping, in
+CPU and wall time; one case as a ``cosim run`` process and as a libcosim process (CPU
+from ``wait4``); in the study, the case in its worker (the table's ``wall_s``) and the
+slot it holds on a worker (the study's wall x workers / cases); Dask's task overhead
+(no-op tasks through the study's TaskPool, and through ``client.map``); a model of 100
+nodes.
 
     python -m benchmarks.studies [--cases 200] [--out out/bench]
 """
@@ -76,19 +79,9 @@ def run_study(cases: int, workers: int, out: Path) -> dict:
             "slot": running * workers / cases}
 
 
-def stepping() -> dict:
-    """One case's own stepping (and its whole cosim.simulate), in fresh processes
-    (median of 3)."""
-    ssd = _system_with_road()
-    runs = [run_process(python_cmd("benchmarks.worker", "master", ssd, "--stop", STOP))[2]
-            for _ in range(3)]
-    return {"stepping": statistics.median(r["stepping"] for r in runs),
-            "simulate": statistics.median(r["simulate"] for r in runs)}
-
-
 def _system_with_road() -> Path:
-    """The pneumatic system with the study's road bound in the SSD (for the runs that
-    take no parameters: the instrumented one, the libcosim export)."""
+    """The pneumatic system with the study's road bound in the SSD (for libcosim's
+    export; the seed is set per case as a start value)."""
     import cosim
 
     out = ROOT / "out" / "bench" / "studies"
@@ -99,6 +92,66 @@ def _system_with_road() -> Path:
     path = out / "quarter_car_pneumatic_iso.ssd"
     cosim.save(system, path)
     return path
+
+
+def warm_probe(runs: int = 6) -> list[dict]:
+    """Cases run one after the other on one :class:`cosim.api.Simulator`, as a warm
+    worker runs them (in this process: call it in a fresh one): per case the wall and
+    CPU time of the whole case (reset, initialization, run, KPIs) and of its stepping."""
+    from benchmarks.worker import StepClock
+    from cosim.api import Simulator
+    from cosim.studies import from_dict
+    from cosim.studies.worker import kpi_values, load_callable
+
+    kpis = from_dict(study_dict(1)).kpis
+    callables = {n: load_callable(k.function) for n, k in kpis.items()}
+    out = []
+    with Simulator(SYSTEM, stop=STOP) as sim:
+        for seed in seeds(runs):
+            clock = StepClock()
+            w0, c0 = time.perf_counter(), time.thread_time()
+            res = sim.run({**ROAD, "road.seed": seed}, observers=[clock])
+            kpi_values(kpis, callables, res)
+            w1, c1 = time.perf_counter(), time.thread_time()
+            out.append({"wall": w1 - w0, "cpu": c1 - c0, "stepping": clock.last - clock.first,
+                        "stepping_cpu": clock.cpu_last - clock.cpu_first})
+    return out
+
+
+def warm(runs: int = 6) -> dict:
+    """:func:`warm_probe` in a fresh process; the first case (which loads and
+    instantiates) apart from the warm ones (medians)."""
+    _, _, probe = run_process(python_cmd("benchmarks.studies", "--probe", runs), timeout=3600)
+    probe = probe["runs"]
+    rest = probe[1:]
+    med = {k: statistics.median(r[k] for r in rest) for k in rest[0]}
+    return {"first": probe[0], "warm": med, "runs": runs,
+            "overhead_cpu": med["cpu"] - med["stepping_cpu"],
+            "overhead_wall": med["wall"] - med["stepping"]}
+
+
+def process_costs(repeats: int = 3) -> dict:
+    """One case as a whole process, wall and CPU (from ``wait4``; medians): ``cosim
+    run`` and libcosim. CPU is what a case costs however loaded the machine is."""
+    from benchmarks import external
+
+    cosim = Path(sys.executable).parent / "cosim"
+    seed = seeds(1)[0]
+    run = [str(cosim), "run", str(SYSTEM), "--stop", str(STOP),
+           *[a for k, v in ROAD.items() for a in ("--param", f"{k}={v}")],
+           "--param", f"road.seed={seed}"]
+    out = {"cosim_run": [run_process(run)[:2] for _ in range(repeats)]}
+    try:
+        ssp = external.export(_system_with_road(), ROOT / "out" / "bench" / "studies")
+        ssd = ssp.with_suffix("") / "SystemStructure.ssd"
+        cmd = python_cmd("benchmarks.worker", "libcosim", ssd, "--stop", STOP,
+                         "--param", f"road.seed={seed}")
+        out["libcosim"] = [run_process(cmd)[:2] for _ in range(repeats)]
+    except (ImportError, subprocess.CalledProcessError, RuntimeError) as exc:
+        out["libcosim_error"] = str(exc).splitlines()[0]
+    return {k: ({"wall": statistics.median(w for w, _ in v),
+                 "cpu": statistics.median(c for _, c in v)} if isinstance(v, list) else v)
+            for k, v in out.items()}
 
 
 def two_at_a_time(commands) -> float:
@@ -189,7 +242,8 @@ def measure(cases: int = 200, out="out/bench") -> dict:
     out = Path(out) / "studies"
     out.mkdir(parents=True, exist_ok=True)
     res = {"cases": cases, "stop": STOP, "load_start": "%.1f %.1f %.1f" % os.getloadavg()}
-    res["stepping"] = stepping()
+    res["warm"] = warm()
+    res["process"] = process_costs()
     res["dask2"] = run_study(cases, 2, out)
     res["dask1"] = run_study(cases, 1, out)
     res["cosim_run"] = cosim_run_processes(cases)
@@ -208,8 +262,8 @@ def measure(cases: int = 200, out="out/bench") -> dict:
 
 def section(res: dict) -> str:
     """The markdown of the measurement (results.md), with the targets' verdicts."""
-    s, d2, d1 = res["stepping"]["stepping"], res["dask2"], res["dask1"]
-    over = d2["slot"] - s
+    d2, d1 = res["dask2"], res["dask1"]
+    w, pc = res["warm"], res["process"]
     lines = [f"## Design studies: {res['cases']} cases of the pneumatic quarter car, "
              f"{res['stop']:g} s each, class C road, random seeds", "",
              "| variant | wall s | per case s | vs cosim study, 2 workers |", "|---|---|---|---|"]
@@ -226,28 +280,41 @@ def section(res: dict) -> str:
     else:
         lines.append(f"| libcosim processes | – ({res['libcosim']['error']}) | | |")
     o, m = res["overhead"], res["model"]
+    ww = w["warm"]
+    lines += ["",
+              "One case, CPU s (what it costs however loaded the machine is) and wall s:", "",
+              "| one case | CPU s | wall s |", "|---|---|---|",
+              f"| warm worker: reset, initialization, run, KPIs | {ww['cpu']:.3f} | {ww['wall']:.3f} |",
+              f"| ... of which stepping | {ww['stepping_cpu']:.3f} | {ww['stepping']:.3f} |",
+              f"| first case of a worker (loads, instantiates) | {w['first']['cpu']:.3f} | "
+              f"{w['first']['wall']:.3f} |"]
+    for name, key in (("a `cosim run` process", "cosim_run"), ("a libcosim process", "libcosim")):
+        if key in pc:
+            lines.append(f"| {name} | {pc[key]['cpu']:.3f} | {pc[key]['wall']:.3f} |")
+    over = w["overhead_cpu"] / ww["stepping_cpu"]
     speedup = d1["running"] / d2["running"]
     lines += ["",
-              f"Per case: stepping {s:.3f} s (instrumented, fresh process); the case in the "
-              f"worker (table wall_s, median) {d2['case_median']:.3f} s; a case's slot on a "
-              f"worker {d2['slot']:.3f} s (2 workers), {d1['slot']:.3f} s (1). Cluster "
-              f"start-up {d2['startup']:.1f} s. Dask per task: {o['pool_per_task'] * 1e3:.1f} ms "
-              f"through the study's TaskPool, {o['map_per_task'] * 1e3:.2f} ms through "
-              f"client.map ({o['tasks']} no-op tasks, 2 workers).",
+              f"In the study: the case in its worker (table wall_s, median) "
+              f"{d2['case_median']:.3f} s; its slot on a worker {d2['slot']:.3f} s (2 workers), "
+              f"{d1['slot']:.3f} s (1); cluster start-up {d2['startup']:.1f} s. Dask per task: "
+              f"{o['pool_per_task'] * 1e3:.1f} ms through the study's TaskPool, "
+              f"{o['map_per_task'] * 1e3:.2f} ms through client.map ({o['tasks']} no-op tasks, "
+              "2 workers).",
               "",
               "| target | result |", "|---|---|",
-              f"| per-run overhead on a warm worker <= 5 % of stepping | slot − stepping = "
-              f"{over:.3f} s = {100 * over / s:.0f} % of {s:.3f} s: "
-              f"**{'met' if over <= 0.05 * s else 'not met'}** |",
+              f"| per-run overhead on a warm worker <= 5 % of stepping | "
+              f"{w['overhead_cpu']:.3f} s CPU = {100 * over:.1f} % of {ww['stepping_cpu']:.3f} s: "
+              f"**{'met' if over <= 0.05 else 'not met'}** |",
               f"| 2 workers >= 1.8x one worker | {speedup:.2f}x (running phase): "
               f"**{'met' if speedup >= 1.8 else 'not met'}** |"]
-    r = res["cosim_run"]["wall"] / d2["wall"]
-    lines.append(f"| >= 2.5x faster than xargs -P 2 cosim run | {r:.2f}x: "
-                 f"**{'met' if r >= 2.5 else 'not met'}** |")
-    if "wall" in res["libcosim"]:
-        r = res["libcosim"]["wall"] / d2["wall"]
-        lines.append(f"| >= 4x faster than libcosim processes 2 at a time | {r:.2f}x: "
-                     f"**{'met' if r >= 4 else 'not met'}** |")
+    for name, key, goal in (("xargs -P 2 cosim run", "cosim_run", 2.5),
+                            ("libcosim processes 2 at a time", "libcosim", 4.0)):
+        if "wall" not in res[key]:
+            continue
+        r = res[key]["wall"] / d2["wall"]
+        cpu = f"; per case CPU {pc[key]['cpu'] / ww['cpu']:.2f}x" if key in pc else ""
+        lines.append(f"| >= {goal:g}x faster than {name} | {r:.2f}x whole study{cpu}: "
+                     f"**{'met' if r >= goal else 'not met'}** |")
     lines += ["",
               f"Model of {m['nodes']} such nodes ({m['workers']} workers), {m['cases']:,} "
               f"cases: compute {m['compute_s']:.0f} s, scheduler {m['scheduler_s']:.0f} s "
@@ -264,7 +331,11 @@ def main(argv=None):
                                  description=__doc__.split("\n")[0])
     ap.add_argument("--cases", type=int, default=200)
     ap.add_argument("--out", default="out/bench")
+    ap.add_argument("--probe", type=int, help=argparse.SUPPRESS)  # warm_probe's process
     args = ap.parse_args(argv)
+    if args.probe:
+        print(json.dumps({"runs": warm_probe(args.probe)}))
+        return
     print(section(measure(args.cases, args.out)))
 
 

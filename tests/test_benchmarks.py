@@ -133,15 +133,21 @@ def test_the_study_model_and_verdicts_follow_the_numbers():
            "dask1": {"wall": 57.0, "running": 54.0, "startup": 3.0, "slot": 0.27,
                      "case_median": 0.255},
            "cosim_run": {"wall": 80.0}, "libcosim": {"wall": 110.0},
-           "overhead": {"tasks": 400, "pool_per_task": 0.001, "map_per_task": 0.0005}}
+           "overhead": {"tasks": 400, "pool_per_task": 0.001, "map_per_task": 0.0005},
+           "warm": {"first": {"cpu": 0.6, "wall": 0.7},
+                    "warm": {"cpu": 0.26, "wall": 0.27, "stepping_cpu": 0.25, "stepping": 0.255},
+                    "overhead_cpu": 0.01, "overhead_wall": 0.015},
+           "process": {"cosim_run": {"cpu": 0.9, "wall": 0.8}, "libcosim": {"cpu": 1.4, "wall": 1.2}}}
     m = studies.model(res, nodes=100, cores=2, cases=10_000)
     assert m["compute_s"] == pytest.approx(10_000 * 0.26 / 200)
     assert m["scheduler_s"] == pytest.approx(10.0) and m["limit"] == "compute"
     assert studies.model(res, nodes=10_000)["limit"] == "scheduler"  # 20 000 workers
     res["model"] = m
     text = studies.section(res)
-    assert "4 % of 0.250 s: **met**" in text and "2.00x (running phase): **met**" in text
-    assert "2.67x: **met**" in text and "3.67x: **not met**" in text
+    assert "0.010 s CPU = 4.0 % of 0.250 s: **met**" in text
+    assert "2.00x (running phase): **met**" in text
+    assert "2.67x whole study; per case CPU 3.46x: **met**" in text
+    assert "3.67x whole study; per case CPU 5.38x: **not met**" in text
 
 
 def test_bad_section_is_one_line_error(capsys):
