@@ -3,6 +3,45 @@ __version__ = "0.1.0"
 
 from .errors import CosimError  # noqa: E402
 from .system import System  # noqa: E402
-from .api import CosimWarning, Results, load, save, simulate, study  # noqa: E402
+from .api import CosimWarning, Results, load, save, simulate  # noqa: E402
+
+
+def study(study, out=None, *, scheduler=None, workers=None, traces=False, fresh=False,
+          retry_failed=False, progress=False, plot=None, dashboard=":8787", log=None):
+    """Run a design study (many runs of one system) on a Dask cluster.
+
+    Parameters
+    ----------
+    study : str or Path or dict
+        A study file (TOML, :mod:`cosim.studies.spec`), or its keys as a dict (paths
+        relative to the working directory).
+    out : str or Path, optional
+        The results table (Parquet), default ``out/studies/<name>.parquet``. Cases
+        already in it (done or failed) are skipped: a study resumes.
+    scheduler : str, optional
+        ``tcp://HOST:PORT`` of a running Dask scheduler; default: a local cluster of
+        ``workers`` processes (one thread each; default min(2, cores)).
+    traces : bool
+        Keep each case's time series (``<out stem>_traces/case_NNNNNN.parquet``).
+    fresh, retry_failed : bool
+        Start the table over; run the failed cases again.
+    progress : bool
+        A progress bar on stderr.
+    plot : str or Path, optional
+        A PNG of the results (the study's ``plot`` function, else a generic one).
+    log : callable, optional
+        ``log(str)`` for the lines of the run (the dashboard's address).
+
+    Returns
+    -------
+    cosim.studies.StudyResults
+        ``.table`` (pyarrow.Table, one row per case), ``.path``, and the counts.
+    """
+    from .studies import run_study  # Dask and pyarrow only when a study runs
+
+    return run_study(study, out, scheduler=scheduler, workers=workers, traces=traces,
+                     fresh=fresh, retry_failed=retry_failed, progress=progress, plot=plot,
+                     dashboard=dashboard, log=log)
+
 
 __all__ = ["CosimError", "CosimWarning", "Results", "System", "load", "save", "simulate", "study", "__version__"]

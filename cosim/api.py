@@ -166,7 +166,7 @@ class Simulator:
 
     def __init__(self, system, stop=None, step=None, record=None, algorithm="gauss-seidel",
                  *, start=None, rtol=1e-10, atol=1e-12, max_iter=100):
-        from . import inspect
+        from .resolve import resolve
 
         given = system
         if isinstance(system, (str, Path)):
@@ -176,7 +176,7 @@ class Simulator:
                              f".ssd/.ssp, not {type(system).__name__}")
         self.identity = _identity(given, system)
         self.base = copy.deepcopy(system)
-        inspect.resolve(self.base, algorithm).raise_if_errors()
+        resolve(self.base, algorithm).raise_if_errors()
         self.start, self.stop, self.step = _times(self.base, start, stop, step)
         self.record = [record] if isinstance(record, str) else record
         self.algorithm = algorithm
@@ -186,12 +186,12 @@ class Simulator:
 
     def run(self, params=None, observers=()) -> Results:
         """One run with ``params`` (as :func:`simulate` takes them)."""
-        from . import inspect
+        from .resolve import resolve
 
         params = _param_dict(params)
         system = copy.deepcopy(self.base)
         _apply_params(system, params)
-        report = inspect.resolve(system, self.algorithm)
+        report = resolve(system, self.algorithm)
         report.raise_if_errors()
         parameters = {name: dict(comp.parameters) for name, comp in system.components.items()}
         overrides = {name: system.components[c].parameters[v]
@@ -233,44 +233,6 @@ class Simulator:
     def __exit__(self, *exc):
         self.close()
         return False
-
-
-def study(study, out=None, *, scheduler=None, workers=None, traces=False, fresh=False,
-          retry_failed=False, progress=False, plot=None, dashboard=":8787", log=None):
-    """Run a design study (many runs of one system) on a Dask cluster.
-
-    Parameters
-    ----------
-    study : str or Path or dict
-        A study file (TOML, :mod:`cosim.studies.spec`), or its keys as a dict (paths
-        relative to the working directory).
-    out : str or Path, optional
-        The results table (Parquet), default ``out/studies/<name>.parquet``. Cases
-        already in it (done or failed) are skipped: a study resumes.
-    scheduler : str, optional
-        ``tcp://HOST:PORT`` of a running Dask scheduler; default: a local cluster of
-        ``workers`` processes (one thread each; default min(2, cores)).
-    traces : bool
-        Keep each case's time series (``<out stem>_traces/case_NNNNNN.parquet``).
-    fresh, retry_failed : bool
-        Start the table over; run the failed cases again.
-    progress : bool
-        A progress bar on stderr.
-    plot : str or Path, optional
-        A PNG of the results (the study's ``plot`` function, else a generic one).
-    log : callable, optional
-        ``log(str)`` for the lines of the run (the dashboard's address).
-
-    Returns
-    -------
-    cosim.studies.StudyResults
-        ``.table`` (pyarrow.Table, one row per case), ``.path``, and the counts.
-    """
-    from .studies import run_study
-
-    return run_study(study, out, scheduler=scheduler, workers=workers, traces=traces,
-                     fresh=fresh, retry_failed=retry_failed, progress=progress, plot=plot,
-                     dashboard=dashboard, log=log)
 
 
 def _times(system, start, stop, step):
@@ -499,4 +461,4 @@ class _Slaves:
         return False
 
 
-__all__ = ["Results", "Simulator", "load", "save", "simulate", "study", "CosimWarning", "CosimError"]
+__all__ = ["Results", "Simulator", "load", "save", "simulate", "CosimWarning", "CosimError"]

@@ -18,6 +18,7 @@ import pyarrow.parquet as pq
 import pytest
 
 import cosim
+import cosim.studies
 from tests.fresh import ROOT
 
 PASSIVE = ROOT / "examples" / "quarter_car_passive.ssd"
@@ -95,10 +96,18 @@ def test_a_cluster_of_processes_gives_the_local_results_bit_for_bit(cluster, loc
 def test_a_worker_killed_mid_case_has_its_case_redone_and_the_table_is_complete(
         cluster, local, tmp_path):
     address, client = cluster
+    # the same cases, each holding its worker half a second longer (a KPI shipped
+    # beside the study file), so that the kill finds a case running
+    (tmp_path / "slowkpis.py").write_text(
+        "import time\nfrom models.metrics import kpi_weighted_rms\n"
+        "def a_w(run, **kw):\n    time.sleep(0.5)\n    return kpi_weighted_rms(run, **kw)\n")
+    study = json.loads(json.dumps(STUDY))
+    study["kpis"]["a_w"]["function"] = "slowkpis:a_w"
+    spec = cosim.studies.from_dict(study, source="slow", base=tmp_path)
     out = tmp_path / "k.parquet"
     result = {}
     thread = threading.Thread(target=lambda: result.update(
-        res=cosim.study(STUDY, out, scheduler=address)))
+        res=cosim.study(spec, out, scheduler=address)))
     thread.start()
     victim = None
     deadline = time.monotonic() + 180
@@ -106,7 +115,7 @@ def test_a_worker_killed_mid_case_has_its_case_redone_and_the_table_is_complete(
         journal = out.with_name(out.name + ".journal")
         rows = journal.read_text().count("\n") - 1 if journal.exists() else 0
         busy = [w for w, keys in client.processing().items() if keys]
-        if rows >= 1 and busy:
+        if rows >= 1 and len(busy) == 2:
             victim = busy[0]
         time.sleep(0.05)
     assert victim is not None

@@ -68,7 +68,9 @@ def test_a_study_s_rows_are_the_runs_of_its_cases(client, tmp_path):
     assert info["objectives"] == [{"kpi": "a_w", "direction": "minimize"},
                                   {"kpi": "dtl", "direction": "minimize"}]
     assert info["kpis"]["a_w"]["unit"] == "u" and info["params"]["car.Ms"]["unit"] == "kg"
-    assert info["fmus"]["car"]["guid"] == cosim.inspect.resolve(cosim.load(PASSIVE)).models["car"].guid
+    from cosim.resolve import resolve
+
+    assert info["fmus"]["car"]["guid"] == resolve(cosim.load(PASSIVE)).models["car"].guid
     assert len(info["system_sha256"]) == 64 and info["versions"]["distributed"]
     # cosim view reads the table and each case's traces as they are written
     from cosim.view import view

@@ -57,14 +57,15 @@ def _section(study, name) -> str:
 
 def prepare(study) -> Prepared:
     """Check ``study`` (a :class:`~cosim.studies.spec.Study`) and prepare its run."""
-    from .. import api, inspect
+    from .. import api
+    from ..resolve import resolve
 
     src = study.source
     if not study.system.is_file():
         raise StudyError(f"{src}: system: {study.system}: no such file")
     try:
         system = api.load(study.system)
-        report = inspect.resolve(system, study.algorithm)
+        report = resolve(system, study.algorithm)
         report.raise_if_errors()
     except CosimError as exc:
         raise StudyError(f"{src}: system: {exc}") from None
