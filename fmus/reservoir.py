@@ -1,4 +1,9 @@
-"""Reservoir unit: isothermal supply tank feeding one or two actuators."""
+"""Reservoir unit: isothermal supply tank feeding one or two actuators, and its air budget.
+
+Beside the supply pressure it reports the run's air budget as it goes (mean and peak
+draw, when the supply fell below the chambers' bias pressure, the compressor delivery
+the run needs), so that any run of a system with it states them (docs/physics.md §4).
+"""
 from models.reservoir import Reservoir as ReservoirModel, ReservoirParams, draw
 from fmus.base import UnitSlave, input_, output, parameters_of, params_from
 
@@ -13,6 +18,8 @@ _META = {
     "p_cut_out": ("Pa", "Compressor switches off at or above this pressure, absolute",
                   {"min": 0.0}),
     "m_dot_compressor": ("kg/s", "Compressor delivery", {"min": 0.0}),
+    "p_min": ("Pa", "Lowest useful supply pressure, absolute: the chambers' bias "
+              "pressure p_atm + p_bias", {"min": 0.0}),
 }
 
 
@@ -31,6 +38,15 @@ class Reservoir(UnitSlave):
         output("m_compressed", "kg", "Air delivered by the compressor since the start",
                start=0.0, min=0.0),
         output("compressor_on", None, "Compressor running", type="Boolean"),
+        output("m_dot_out", "kg/s", "Air drawn over the last step, m_dot_1 + m_dot_2",
+               start=0.0, min=0.0),
+        output("m_dot_mean", "kg/s", "Mean draw since the start", start=0.0, min=0.0),
+        output("m_dot_peak", "kg/s", "Largest draw of a step since the start", start=0.0,
+               min=0.0),
+        output("m_dot_needed", "kg/s", "Compressor delivery the run needs: the mean draw "
+               "while the supply was above p_min", start=0.0, min=0.0),
+        output("t_supply_low", "s", "Time the supply first fell below p_min (-1: not yet)"),
+        output("supply_low", None, "Supply below p_min now", type="Boolean"),
     )
 
     def build(self):
@@ -40,6 +56,10 @@ class Reservoir(UnitSlave):
         m = self.model
         self.p_supply, self.m_used = float(m.p_supply), float(m.m_used)
         self.m_compressed, self.compressor_on = float(m.m_compressed), bool(m.compressor_on)
+        self.m_dot_out, self.m_dot_peak = m.m_dot_out, m.m_dot_peak
+        self.m_dot_mean, self.m_dot_needed = m.m_dot_mean, m.m_dot_needed
+        self.t_supply_low = -1.0 if m.t_low is None else m.t_low
+        self.supply_low = self.p_supply < m.params.p_min
 
     def advance(self, t, h):
         m1, m2 = self.m_dot_1, self.m_dot_2

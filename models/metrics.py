@@ -4,7 +4,8 @@ The paper judges its controllers by the sprung-mass acceleration (index (4)), th
 tyre deflection and the body roll (index (8)); it notes that the unweighted RMS of
 vertical acceleration correlates well with subjective comfort. This module gives
 both the unweighted and the ISO 2631-1 Wk-weighted figures, plus the road-holding,
-working-space, roll, pressure-tracking and saturation numbers of the reports.
+working-space, roll, pressure-tracking and saturation numbers of the reports, and the
+air budget of the pneumatic actuators (:func:`air_budget`).
 
 All functions take plain 1-D arrays sampled at a constant step.
 """
@@ -12,6 +13,8 @@ from __future__ import annotations
 
 import numpy as np
 from scipy import signal
+
+from .units import free_air_l_per_min
 
 # ISO 2631-1:1997 Table 3, weighting Wk (vertical, seated/standing/recumbent).
 _F1, _F2 = 0.4, 100.0          # band limits, Hz (Butterworth, Q = 1/sqrt(2))
@@ -347,3 +350,51 @@ def kpi_time_saturated(run, column, lo, hi, tol=0.0, t0=0.0):
     """Time a column spends at either limit (the regulator voltage at 0 or 10 V), s."""
     x, fs = _window(run, column, t0)
     return time_saturated(x, lo, hi, 1.0 / fs, tol)
+
+
+def air_budget(t, m_used, p_supply, p_min, window=1.0):
+    """Air drawn from the supply over a run, against what a compressor must deliver.
+
+    Parameters
+    ----------
+    t : array_like
+        Sample times, s (increasing).
+    m_used : array_like
+        Air drawn from the reservoir since the start, kg (the reservoir's ``m_used``).
+    p_supply : array_like
+        Supply pressure, Pa (absolute).
+    p_min : float
+        Lowest useful supply pressure, Pa (absolute): the chambers' bias pressure
+        ``p_atm + p_bias``, below which an actuator cannot even hold its preload.
+    window : float
+        Length of the moving mean of the peak, s.
+
+    Returns
+    -------
+    dict
+        ``mean`` and ``peak`` draw (kg/s; the peak of one sample step) and
+        ``peak_window`` (the largest mean over `window` s); the same as free air
+        (1.013 bar, 20 °C), L/min, under ``*_l_min``; ``t_low``: the first sample time
+        with the supply below `p_min`, s, or None if it never was; ``needed``: the mean
+        draw while the supply was still above `p_min` (kg/s, and ``needed_l_min``), the
+        delivery a compressor needs to sustain the scenario (less, and the supply falls
+        however large the reservoir; after ``t_low`` the actuators are starved and draw
+        less than the scheme asks); ``p_supply_min``, Pa.
+    """
+    t, m = _as_signal(t, "t"), _as_signal(m_used, "m_used")
+    p = _as_signal(p_supply, "p_supply")
+    dt = np.diff(t)
+    draw = np.diff(m) / dt
+    span = t[-1] - t[0]
+    mean = float((m[-1] - m[0]) / span)
+    n = max(1, int(round(window / float(np.median(dt)))))
+    windowed = (m[n:] - m[:-n]) / (t[n:] - t[:-n]) if m.size > n else np.array([mean])
+    low = np.flatnonzero(p < p_min)
+    t_low = float(t[low[0]]) if low.size else None
+    needed = mean if t_low is None or t_low <= t[0] else float(
+        (m[low[0]] - m[0]) / (t_low - t[0]))
+    out = {"mean": mean, "peak": float(draw.max()), "peak_window": float(windowed.max()),
+           "t_low": t_low, "needed": needed, "p_supply_min": float(p.min())}
+    for k in ("mean", "peak", "peak_window", "needed"):
+        out[f"{k}_l_min"] = float(free_air_l_per_min(out[k]))
+    return out

@@ -55,6 +55,10 @@ class ReservoirParams:
     m_dot_compressor : float
         Compressor delivery, kg/s (0.008 kg/s ≈ 400 L/min of free air, a truck
         compressor; the paper gives none).
+    p_min : float
+        Lowest useful supply pressure, Pa absolute: the chambers' bias pressure
+        ``p_atm + p_bias`` (450 kPa gauge), below which an actuator cannot even hold
+        its preload. The air budget reports when the supply falls below it.
     """
 
     V: float = 0.090
@@ -65,6 +69,7 @@ class ReservoirParams:
     p_cut_in: float = 700e3 + P_ATM
     p_cut_out: float = 900e3 + P_ATM
     m_dot_compressor: float = 0.008
+    p_min: float = 450e3 + P_ATM
 
     def __post_init__(self):
         require_finite(self)
@@ -74,6 +79,8 @@ class ReservoirParams:
         if not self.p_cut_in < self.p_cut_out:
             raise ValueError(f"ReservoirParams: p_cut_in ({self.p_cut_in!r} Pa) must be below "
                              f"p_cut_out ({self.p_cut_out!r} Pa)")
+        if not self.p_min >= 0.0:
+            raise ValueError(f"ReservoirParams.p_min must be >= 0, got {self.p_min!r}")
         if not self.m_dot_compressor >= 0.0:
             raise ValueError("ReservoirParams.m_dot_compressor must be >= 0, "
                              f"got {self.m_dot_compressor!r}")
@@ -100,6 +107,12 @@ class Reservoir:
         Air delivered by the compressor since the start, kg.
     compressor_on : bool
         Compressor state (hysteresis memory).
+    t : float
+        Time since the start, s.
+    m_dot_out, m_dot_peak : float
+        Draw of the last step and the largest draw of a step so far, kg/s.
+    t_low : float or None
+        Time the supply first fell below ``p_min``, s (None: not yet).
     """
 
     def __init__(self, params):
@@ -108,6 +121,23 @@ class Reservoir:
         self.m_used = 0.0
         self.m_compressed = 0.0
         self.compressor_on = bool(params.compressor and params.p0 <= params.p_cut_in)
+        self.t = 0.0
+        self.m_dot_out = self.m_dot_peak = 0.0
+        self.t_low = 0.0 if params.p0 < params.p_min else None
+        self._m_used_low = 0.0      # m_used at t_low, kg
+
+    @property
+    def m_dot_mean(self):
+        """Mean draw since the start, kg/s (0 before the first step)."""
+        return self.m_used / self.t if self.t > 0.0 else 0.0
+
+    @property
+    def m_dot_needed(self):
+        """Mean draw while the supply was above ``p_min``, kg/s: the delivery a
+        compressor needs to sustain the run (after ``t_low`` the actuators are starved)."""
+        if self.t_low is None:
+            return self.m_dot_mean
+        return self._m_used_low / self.t_low if self.t_low > 0.0 else 0.0
 
     @property
     def p_supply(self):
@@ -132,6 +162,7 @@ class Reservoir:
         if not m_dot_out >= 0.0:
             raise ValueError(f"Reservoir: m_dot_out must be >= 0 kg/s, got {m_dot_out!r}")
         par = self.params
+        p_start, used_start = self.p_supply, self.m_used
         left = h
         for _ in range(4):          # at most one switch each way can happen in a step
             if left <= 0.0:
@@ -139,6 +170,15 @@ class Reservoir:
             rate = -m_dot_out + (par.m_dot_compressor if self.compressor_on else 0.0)
             left -= self._advance_to_switch(rate, m_dot_out, left)
         self.m = max(self.m, 0.0)   # an empty reservoir: the actuators' law stops the flow
+        if self.t_low is None and self.p_supply < par.p_min:
+            # where in the step the pressure crossed p_min (linear in time with the
+            # draw held; a compressor switch in the same step makes it approximate)
+            x = (p_start - par.p_min) / (p_start - self.p_supply)
+            self.t_low = self.t + x * h
+            self._m_used_low = used_start + x * (self.m_used - used_start)
+        self.t += h
+        self.m_dot_out = m_dot_out
+        self.m_dot_peak = max(self.m_dot_peak, m_dot_out)
 
     def _advance_to_switch(self, rate, m_dot_out, left):
         """Advance at a constant mass rate until a compressor switch or ``left``; return dt."""

@@ -19,6 +19,28 @@ P_ATM = 101356.0
 #: Gravitational acceleration of the paper's Table II, m/s².
 G = 9.81
 
+#: Reference state of "free air", in which compressors are rated: 1.013 bar, 20 °C.
+FREE_AIR_P, FREE_AIR_T = 101300.0, 293.15
+
+#: Gas constant of air, J/(kg·K) (Table III).
+R_AIR = 287.0
+
+
+def free_air_l_per_min(m_dot):
+    """A mass flow of air as the volume flow of free air (1.013 bar, 20 °C), L/min.
+
+    Parameters
+    ----------
+    m_dot : float or array_like
+        Mass flow, kg/s.
+
+    Examples
+    --------
+    >>> round(free_air_l_per_min(0.008))     # the default compressor, 8 g/s
+    399
+    """
+    return m_dot * (R_AIR * FREE_AIR_T / FREE_AIR_P) * 60e3
+
 
 def kgf_per_mm(x):
     """Convert a spring rate from kgf/mm to N/m.

@@ -6,6 +6,7 @@ import sys
 import numpy as np
 import pytest
 
+from models import metrics
 from models.reservoir import DRAW_ROUNDING, DrawError, Reservoir, ReservoirParams, draw
 from tests.fresh import ROOT
 
@@ -130,3 +131,35 @@ def test_a_rounding_below_zero_runs_and_draws_nothing(tmp_path):
     assert proc.returncode == 0, proc.stderr
     rows = out.read_text().splitlines()
     assert len(rows) == 12 and all(r.split(",")[1] == "0.0" for r in rows[1:])
+
+
+def test_running_air_budget_of_a_constant_draw_is_the_closed_form():
+    """A constant draw from the full 90 L reservoir: the pressure falls linearly, so it
+    crosses p_min at (p0 − p_min) V / (R T0 ṁ); the mean, peak and needed draw are ṁ."""
+    par, m_dot, h = ReservoirParams(), 0.02, 1e-3
+    res = Reservoir(par)
+    t_cross = (par.p0 - par.p_min) * par.V / (par.R * par.T0 * m_dot)     # 47.0 s
+    for _ in range(int(60.0 / h)):
+        res.step(m_dot, h)
+    assert res.t_low == pytest.approx(t_cross, rel=1e-9)
+    assert res.m_dot_mean == pytest.approx(m_dot, rel=1e-9)
+    assert res.m_dot_needed == pytest.approx(m_dot, rel=1e-9)
+    assert res.m_dot_peak == m_dot and res.m_dot_out == m_dot
+
+
+def test_air_budget_of_a_record_is_the_closed_form():
+    """metrics.air_budget on a record: 10 s at 30 g/s then 10 s at 10 g/s, with the
+    supply crossing p_min at 12 s; free air at 1.013 bar, 20 °C (ρ = 1.2040 kg/m³)."""
+    t = np.linspace(0.0, 20.0, 20001)
+    m_used = np.where(t <= 10.0, 0.03 * t, 0.3 + 0.01 * (t - 10.0))
+    p = 9e5 - 2e4 * t                          # below p_min = 6.6e5 from t = 12 s
+    b = metrics.air_budget(t, m_used, p, 6.6e5)
+    assert b["mean"] == pytest.approx(0.4 / 20.0, rel=1e-12)
+    assert b["peak"] == pytest.approx(0.03, rel=1e-9)
+    assert b["peak_window"] == pytest.approx(0.03, rel=1e-9)
+    assert b["t_low"] == pytest.approx(12.0 + 1e-3, abs=1e-9)      # first sample below
+    assert b["needed"] == pytest.approx(0.32 / 12.001, rel=1e-3)
+    rho = 101300.0 / (287.0 * 293.15)
+    assert b["mean_l_min"] == pytest.approx(0.02 / rho * 60e3, rel=1e-12)
+    never = metrics.air_budget(t, m_used, p + 1e6, 6.6e5)
+    assert never["t_low"] is None and never["needed"] == never["mean"]
