@@ -7,7 +7,7 @@ STAMP  := $(VENV)/.installed
 FMUS   := build/fmus
 SOURCES := $(shell find models fmus -name '*.py' -o -name '*.c' -o -name '*.h' 2>/dev/null)
 
-.PHONY: all venv fmus thirdparty demo test bench clean
+.PHONY: all venv fmus thirdparty demo test bench long clean
 
 all: test
 
@@ -42,6 +42,10 @@ test: fmus
 
 bench: fmus
 	$(PY) -m benchmarks.run --out out/bench
+
+# The long-run matrix of the pneumatic systems (60 s each; the suite runs two of them).
+long: fmus
+	OPENBLAS_NUM_THREADS=1 $(PY) -m examples.long_runs --out out/long
 
 clean:
 	rm -rf build out $(VENV)
