@@ -218,11 +218,24 @@ class UnitSlave(Fmi2Slave):
         The FMU's description.
     DEFAULT_EXPERIMENT : tuple
         ``(start, stop, step)`` in s.
+    MAX_STEP : tuple, callable or None
+        ``(seconds, why)``: the largest communication step at which the unit's model
+        holds (a sampled law's stability, a tested accuracy), or a function returning
+        it (computed at build time only); None if it has none.
+    CHECKS : dict
+        ``variable -> (min, max, why)``: the range where the model holds, or outside
+        which a state is physically suspect (None: no bound on that side). Written,
+        with ``MAX_STEP``, as the ``pneusim`` vendor annotations (docs/interfaces.md).
+    SUMMARY : tuple of str
+        Variables whose values at the end of a run are results of the run.
     """
 
     VARIABLES: ClassVar[tuple[Variable, ...]] = ()
     DESCRIPTION: ClassVar[str] = ""
     DEFAULT_EXPERIMENT: ClassVar[tuple[float, float, float]] = (0.0, 10.0, 1e-3)
+    MAX_STEP: ClassVar[Any] = None
+    CHECKS: ClassVar[dict[str, tuple]] = {}
+    SUMMARY: ClassVar[tuple[str, ...]] = ()
     #: ``advance()`` uses what ``compute_outputs()`` sets, so pending outputs are
     #: computed before a step. Off by default: the master sets inputs after reading
     #: outputs every step, and recomputing outputs nobody reads cost ~10 µs a step.

@@ -5,7 +5,7 @@ weights of index (4) or (8); it is exposed as calculated parameters. The demand 
 algebraic in the measured states (direct feedthrough).
 """
 from models import half_car, quarter_car
-from models.lqr import LqrError, lqr
+from models.lqr import SAMPLES_PER_PERIOD, LqrError, emulation_step, lqr
 from fmus.base import (UnitError, UnitSlave, calculated_parameter, input_, output,
                        parameter, parameters_of, params_from)
 from fmus.half_car import HALF_CAR_META
@@ -45,6 +45,19 @@ def _gain(slave, model, params_cls, state_space, n_rho):
         raise UnitError(f"{slave.instance_name}: {e}") from None
 
 
+def _max_step(model, params_cls, state_space):
+    """``MAX_STEP`` of an LQR unit, from its default parameters (at build time)."""
+    p = params_cls()
+    A, B, _ = state_space(p)
+    Q, N, R = model.lqr_weights(p)
+    poles = lqr(A, B, Q, R, N).poles
+    h = emulation_step(poles)
+    f = 1.0 / (SAMPLES_PER_PERIOD * h)
+    return (h, f"the continuous-time LQR applied with its force held over a step: "
+               f"{SAMPLES_PER_PERIOD:g} steps per period of the fastest closed-loop mode "
+               f"({f:.2f} Hz with the default parameters; models/lqr.py emulation_step)")
+
+
 class LqrQuarterCar(UnitSlave):
     """FMU ``LqrQuarterCar``: ``F_des = -K [defl, v_s, defl_tyre, v_u]``."""
 
@@ -61,6 +74,8 @@ class LqrQuarterCar(UnitSlave):
         outputs=(("F_des", "Demanded actuator force, positive pushing apart"),),
         gains=[(f"K{i + 1}", u, f"LQR gain on state x{i + 1}")
                for i, u in enumerate(("N/m", "N.s/m", "N/m", "N.s/m"))])
+    MAX_STEP = staticmethod(lambda: _max_step(quarter_car, quarter_car.QuarterCarParams,
+                                              quarter_car.paper_state_space))
 
     def build(self):
         self.gain = _gain(self, quarter_car, quarter_car.QuarterCarParams,
@@ -94,6 +109,8 @@ class LqrHalfCar(UnitSlave):
         gains=[(f"K_{side}_{i + 1}", u, f"LQR gain of the {name} force on state x{i + 1}")
                for side, name in (("r", "right"), ("l", "left"))
                for i, u in enumerate(("N/rad", "N.s/rad", "N/rad", "N.s/rad"))])
+    MAX_STEP = staticmethod(lambda: _max_step(half_car, half_car.HalfCarParams,
+                                              half_car.state_space))
 
     def build(self):
         self.gain = _gain(self, half_car, half_car.HalfCarParams, half_car.state_space, 6)

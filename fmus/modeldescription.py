@@ -4,7 +4,10 @@ PythonFMU's own writer gives no units, ranges or InitialUnknowns and a random GU
 timestamp per build; this writer is deterministic (same declarations, same bytes) and
 states only what is true of our slaves: every output's same-instant dependencies, the
 initial unknowns with what they depend on, and the capability flags of
-:class:`fmus.base.UnitSlave`.
+:class:`fmus.base.UnitSlave`. Where a unit's model holds (its largest communication
+step, the ranges of its variables) and which variables are a run's results go into
+FMI 2.0 vendor annotations of the tool ``pneusim`` (docs/interfaces.md), which any
+tool may read and every other tool ignores.
 """
 from __future__ import annotations
 
@@ -67,6 +70,9 @@ COSIMULATION_FLAGS = {
     "providesDirectionalDerivative": "false",
 }
 
+#: Name of the Tool of our vendor annotations (docs/interfaces.md).
+TOOL = "pneusim"
+
 _LOG_CATEGORIES = (
     ("logStatusWarning", "Log messages with fmi2Warning status."),
     ("logStatusDiscard", "Log messages with fmi2Discard status."),
@@ -85,7 +91,31 @@ def _fmt(value, type_):
     return str(int(value)) if type_ == "Integer" else str(value)
 
 
-def _scalar_variable(parent, v, vr):
+def _annotations(parent, v, cls):
+    """The ``pneusim`` annotations of variable ``v``: its check range, if a result."""
+    check, summary = cls.CHECKS.get(v.name), v.name in cls.SUMMARY
+    if check is None and not summary:
+        return
+    tool = ET.SubElement(ET.SubElement(parent, "Annotations"), "Tool", {"name": TOOL})
+    if check is not None:
+        lo, hi, why = check
+        attrib = {k: repr(float(x)) for k, x in (("min", lo), ("max", hi)) if x is not None}
+        ET.SubElement(tool, "Check", {**attrib, "reason": why})
+    if summary:
+        ET.SubElement(tool, "Summary")
+
+
+def _vendor_annotations(parent, cls):
+    """The model's ``pneusim`` annotation: its largest communication step."""
+    max_step = cls.MAX_STEP() if callable(cls.MAX_STEP) else cls.MAX_STEP
+    if max_step is None:
+        return
+    value, why = max_step
+    tool = ET.SubElement(ET.SubElement(parent, "VendorAnnotations"), "Tool", {"name": TOOL})
+    ET.SubElement(tool, "MaxStep", {"value": repr(float(value)), "reason": why})
+
+
+def _scalar_variable(parent, v, vr, cls):
     attrib = {"name": v.name, "valueReference": str(vr), "description": v.description,
               "causality": v.causality, "variability": v.variability}
     if v.initial is not None:
@@ -100,6 +130,7 @@ def _scalar_variable(parent, v, vr):
     if v.start is not None and v.initial != "calculated":
         typed["start"] = _fmt(v.start, v.type)
     ET.SubElement(sv, v.type, typed)
+    _annotations(sv, v, cls)
 
 
 def _unit_definitions(parent, variables):
@@ -173,9 +204,14 @@ def model_description(cls, model_identifier, guid, generation_tool="pneusim fmus
     ET.SubElement(root, "DefaultExperiment", {"startTime": repr(float(start)),
                                               "stopTime": repr(float(stop)),
                                               "stepSize": repr(float(step))})
+    _vendor_annotations(root, cls)
+    names = {v.name for v in cls.VARIABLES}
+    unknown = sorted((set(cls.CHECKS) | set(cls.SUMMARY)) - names)
+    if unknown:
+        raise KeyError(f"{cls.__name__}: CHECKS/SUMMARY name no variable: {unknown}")
     mv = ET.SubElement(root, "ModelVariables")
     for vr, v in enumerate(cls.VARIABLES):
-        _scalar_variable(mv, v, vr)
+        _scalar_variable(mv, v, vr, cls)
     _model_structure(root, cls.VARIABLES)
     ET.indent(root, space="  ")
     text = ET.tostring(root, encoding="unicode")

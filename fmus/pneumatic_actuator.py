@@ -48,7 +48,21 @@ class PneumaticActuator(UnitSlave):
                start=0.0, min=0.0),
         output("m_vented", "kg/s", "Mean mass flow vented to atmosphere over the last step",
                start=0.0, min=0.0),
+        output("p_gauge", "Pa", "Chamber pressure above atmosphere, p - p_atm"),
+        output("p_over_supply", "Pa", "Chamber pressure above the supply of the last step, "
+               "p - p_supply (<= 0 where the model holds)"),
     )
+    MAX_STEP = (0.01, "adaptive sub-steps stated and tested to 1e-7 p + 0.1 Pa up to 10 ms "
+                "(models/actuator.py); over a step v_reg and p_supply are held and the "
+                "deflection moves linearly")
+    CHECKS = {
+        "T": (200.0, 400.0, "the isentropic (adiabatic) chamber law far from its rest "
+              "state: a real chamber exchanges heat with its walls"),
+        "p_gauge": (-1000.0, None, "chamber more than 1 kPa below atmosphere: a "
+                    "single-acting chamber cannot pull"),
+        "p_over_supply": (None, 1000.0, "chamber more than 1 kPa above the supply: the "
+                          "model lets no air flow back into the supply"),
+    }
 
     def build(self):
         self.model = Actuator(params_from(self, PneumaticParams))
@@ -58,6 +72,8 @@ class PneumaticActuator(UnitSlave):
         self.p, self.T = float(m.p), float(m.T)
         self.F_act, self.F_total = float(m.F_act), float(m.F_total)
         self.m_dot, self.m_vented = float(m.m_dot), float(m.m_vented)
+        self.p_gauge = self.p - m.params.p_atm
+        self.p_over_supply = self.p - m.p_supply
 
     def advance(self, t, h):
         self.model.step(self.v_reg, self.defl, self.defl_rate, self.p_supply, h)

@@ -36,7 +36,15 @@ class PressureController(UnitSlave):
         output("v_reg", "V", "Regulator command", depends=_IN, min=0.0),
         output("p_des", "Pa", "Desired chamber pressure, absolute",
                depends=("F_des", "p_supply"), min=0.0),
+        output("saturated", None, "The demand lies beyond what the chamber can give "
+               "(p_des clipped to [p_atm, p_supply])", type="Boolean",
+               depends=("F_des", "p_supply")),
     ))
+    MAX_STEP = (2.7e-3, "the sampled law (22) with the regulator's own feedback: no "
+                "overshoot up to 2.7 ms, divergence above about 6 ms (docs/physics.md "
+                "section 5)")
+    CHECKS = {"saturated": (None, 0.0, "the demand is beyond the chamber's range: the "
+                            "force is clipped")}
 
     def build(self):
         self.model = Law(params_from(self, PressureControlParams),
@@ -46,6 +54,7 @@ class PressureController(UnitSlave):
         v, p_des = self.model.output(self.F_des, self.p, self.defl, self.defl_rate,
                                      self.p_supply)
         self.v_reg, self.p_des = float(v), float(p_des)
+        self.saturated = self.model.clipped
 
     def advance(self, t, h):
         self.model.advance(h)

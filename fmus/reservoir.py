@@ -48,6 +48,9 @@ class Reservoir(UnitSlave):
         output("t_supply_low", "s", "Time the supply first fell below p_min (-1: not yet)"),
         output("supply_low", None, "Supply below p_min now", type="Boolean"),
     )
+    CHECKS = {"supply_low": (None, 0.0, "supply below the chambers' bias pressure p_min: "
+                             "the actuators cannot hold their preload")}
+    SUMMARY = ("m_used", "m_dot_mean", "m_dot_peak", "m_dot_needed", "t_supply_low")
 
     def build(self):
         self.model = ReservoirModel(params_from(self, ReservoirParams))

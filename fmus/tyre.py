@@ -27,6 +27,7 @@ class Tyre(UnitSlave):
         output("contact", None, "True while the wheel touches the road",
                type="Boolean", depends=_IN),
     )
+    CHECKS = {"contact": (1.0, None, "tyre lift-off: the wheel leaves the road")}
 
     def build(self):
         self.params = params_from(self, TyreParams)

@@ -61,6 +61,8 @@ class Actuator:
         Chamber pressure, Pa (absolute).
     T : float
         Chamber temperature at the end of the last step (eq 17's isentropic law), K.
+    p_supply : float
+        Supply pressure of the last step, Pa (the initial pressure before one).
     m_dot : float
         Mean mass flow drawn from the supply over the last step, kg/s (>= 0).
     m_vented : float
@@ -80,6 +82,7 @@ class Actuator:
         self.n_substeps = 0             # sub-steps taken in the last step, for diagnosis
         # chamber temperature at the end of the last step, K (T0 at p_init)
         self.T = held_rates(params, 0.0, self.p, params.h0, 0.0)(0.0, self.p)[2]
+        self.p_supply = self.p          # supply pressure of the last step, Pa
         self._h_sub = None              # proposed next sub-step, s
         self._height_end = None         # h0 + defl extrapolated to the end of the last step
 
@@ -118,7 +121,8 @@ class Actuator:
             # the difference as the isentropic compression it is (p V^γ and mass kept)
             self.p *= (self._height_end / height) ** self.params.gamma
         self._height_end = height + defl_rate * h
-        f = held_rates(self.params, float(v_reg), float(p_supply), height, float(defl_rate))
+        self.p_supply = p_supply = float(p_supply)
+        f = held_rates(self.params, float(v_reg), p_supply, height, float(defl_rate))
         s, pb, m_in, m_out, n = 0.0, self.p, 0.0, 0.0, 0
         hs = h if self._h_sub is None else min(self._h_sub, h)
         k1 = f(0.0, pb)

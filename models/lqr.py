@@ -147,3 +147,33 @@ def riccati_residual(A, B, Q, R, N, P):
     terms = (A.T @ P, P @ A, -G @ np.linalg.solve(R, G.T), Q)
     scale = sum(np.linalg.norm(T) for T in terms)
     return float(np.linalg.norm(sum(terms)) / scale) if scale > 0 else 0.0
+
+
+#: Samples per period of the fastest closed-loop mode for a sampled (emulated)
+#: continuous design (Franklin, Powell & Workman, Digital Control of Dynamic Systems,
+#: §7.1: 20 or more keeps the sampled loop close to the continuous one).
+SAMPLES_PER_PERIOD = 20.0
+
+
+def emulation_step(poles, samples=SAMPLES_PER_PERIOD):
+    """Largest step at which a continuous-time design sampled with a held force holds, s.
+
+    The LQR gain is designed in continuous time; across an FMU boundary it is applied
+    at the communication points and its force held over each step, which adds about
+    half a step of delay. The design holds while the step is small against the fastest
+    closed-loop mode: ``h <= 1 / (samples · f_max)``, ``f_max = max |pole| / 2π``.
+
+    Parameters
+    ----------
+    poles : array_like
+        Closed-loop poles, 1/s (``LqrResult.poles``).
+    samples : float
+        Samples per period of the fastest mode.
+
+    Examples
+    --------
+    >>> round(emulation_step([-1.0 + 2 * np.pi * 10j]), 6)     # a 10 Hz mode
+    0.004999
+    """
+    f_max = float(np.max(np.abs(np.asarray(poles)))) / (2.0 * np.pi)
+    return 1.0 / (samples * f_max)

@@ -111,6 +111,7 @@ class PressureController:
         self.control = control
         self.pneumatic = pneumatic
         self.p_des = None       # latest desired pressure, Pa
+        self.clipped = False    # the latest demand was at or beyond [p_atm, p_supply]
         self.p_des_rate = 0.0   # latest estimate of Ṗbdes, Pa/s
         self._p_prev = None     # desired pressure at the last advance, Pa
         self._rate_prev = 0.0   # Ṗbdes estimate at the last advance, Pa/s
@@ -121,6 +122,12 @@ class PressureController:
         par = self.pneumatic
         p_des = par.p_atm + par.p_bias + F_des / par.Ab
         return min(max(p_des, par.p_atm), max(p_supply, par.p_atm))
+
+    def _desired(self, F_des, p_supply):
+        """:meth:`desired_pressure`, noting in ``clipped`` whether it is at a limit."""
+        p_des = self.desired_pressure(F_des, p_supply)
+        self.clipped = not self.pneumatic.p_atm < p_des < p_supply
+        return p_des
 
     def output(self, F_des, p, defl, defl_rate, p_supply):
         """Regulator command for the demand, eqs (22), (23) and (12) inverted.
@@ -144,7 +151,7 @@ class PressureController:
             Desired chamber pressure, Pa (absolute).
         """
         par, C = self.pneumatic, self.control.C
-        p_des = self.desired_pressure(F_des, p_supply)
+        p_des = self._desired(F_des, p_supply)
         self.p_des, self.p_des_rate = p_des, self._rate(p_des)
         p_dot = self.p_des_rate + C * (p_des - p)                              # eq (22)
         AP = required_area(par, p_dot, p, p_supply, chamber_height(par, defl),

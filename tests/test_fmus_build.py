@@ -221,3 +221,50 @@ def test_unknown_unit_is_a_one_line_error(tmp_path):
                           text=True)
     assert proc.returncode == 2
     assert proc.stderr.strip().count("\n") == 0 and "NoSuchUnit" in proc.stderr
+
+
+def test_largest_steps_declared_where_a_units_model_has_one(fmu_dir):
+    """The pneusim MaxStep annotation (docs/interfaces.md), read as any tool would:
+    the pressure law's 2.7 ms (docs/physics.md §5), the actuator's tested 10 ms, and
+    the LQRs' 1/(20 f_max) from the closed-loop poles of python-control's design."""
+    import numpy as np
+
+    from cosim import modeldesc
+    from tests.reference import half_car, quarter_car, quarter_car_lqr_gain
+
+    def max_step(unit):
+        ms = modeldesc.read(fmu_dir / f"{unit}.fmu").max_step
+        return None if ms is None else ms.value
+
+    assert max_step("PressureController") == 2.7e-3
+    assert max_step("PneumaticActuator") == 0.01
+    A, B = quarter_car()
+    poles = np.linalg.eigvals(A - B @ quarter_car_lqr_gain())
+    assert max_step("LqrQuarterCar") == pytest.approx(
+        2 * np.pi / (20 * np.abs(poles).max()), rel=1e-6)             # 4.76 ms: 10.5 Hz
+    # index (8), Table I weights, no cross term; python-control's design
+    import control
+    A, B, _ = half_car()
+    K, _, _ = control.lqr(A, B, np.diag([16.0, 16.0, 4e4, 16.0]), np.diag([1e-9, 1e-9]))
+    poles = np.linalg.eigvals(A - B @ np.asarray(K))
+    assert max_step("LqrHalfCar") == pytest.approx(
+        2 * np.pi / (20 * np.abs(poles).max()), rel=1e-6)             # 7.4 ms: 6.7 Hz
+    for unit in ("Road", "Tyre", "QuarterCar", "HalfCarRoll", "Reservoir", "Table"):
+        assert max_step(unit) is None, unit
+
+
+def test_ranges_where_the_models_hold_and_run_results_declared(fmu_dir):
+    from cosim import modeldesc
+
+    def md(unit):
+        return modeldesc.read(fmu_dir / f"{unit}.fmu")
+    act = md("PneumaticActuator").checks
+    assert (act["T"].min, act["T"].max) == (200.0, 400.0)
+    assert (act["p_gauge"].min, act["p_gauge"].max) == (-1000.0, None)
+    assert (act["p_over_supply"].min, act["p_over_supply"].max) == (None, 1000.0)
+    assert md("Tyre").checks["contact"].min == 1.0
+    assert md("PressureController").checks["saturated"].max == 0.0
+    assert md("Reservoir").checks["supply_low"].max == 0.0
+    assert set(md("Reservoir").summary) >= {"m_dot_mean", "m_dot_peak", "m_dot_needed",
+                                           "t_supply_low"}
+    assert all(c.reason for u in CONTRACT for c in md(u).checks.values())

@@ -182,3 +182,14 @@ def test_saturation_is_sane_and_leaves_no_memory():
     assert regulator_area(PAR, v, P_BIAS) == -K               # full exhaust, clamped
     fresh = PressureController(CTL, PAR)
     assert ctl.output(-1e6, P_BIAS, 0.0, 0.0, PS) == fresh.output(-1e6, P_BIAS, 0.0, 0.0, PS)
+
+
+def test_clipped_says_when_the_demand_is_beyond_the_chambers_range():
+    """The chamber gives (p − Patm − Pbias) Ab with Patm <= p <= P_supply: a demand
+    beyond −Pbias Ab or (P_supply − Patm − Pbias) Ab is clipped, and said so."""
+    ctl = PressureController(CTL, PAR)
+    for F, clipped in ((0.0, False), (-0.99 * 450e3 * AB, False), (-1.01 * 450e3 * AB, True),
+                       ((PS - PATM - 450e3) * AB * 0.99, False),
+                       ((PS - PATM - 450e3) * AB * 1.01, True)):
+        ctl.output(F, P_BIAS, 0.0, 0.0, PS)
+        assert ctl.clipped is clipped, F
