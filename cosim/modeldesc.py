@@ -3,11 +3,15 @@
 A thin layer over :func:`fmpy.read_model_description` (as libcosim's
 ``model_description``): variables by name, their causality, type, unit and start,
 the output → input direct-feedthrough dependencies of ``ModelStructure``, the unit
-definitions and the co-simulation capability flags.
+definitions and the co-simulation capability flags; and, from the FMI 2.0 vendor
+annotations of the tool ``pneusim`` (docs/interfaces.md), where the FMU says its model
+holds: its largest communication step and the ranges of its variables, and which
+variables are results of a run. Metadata any FMU may declare, read generically.
 """
 from __future__ import annotations
 
 import difflib
+import xml.etree.ElementTree as ET
 import zipfile
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -15,6 +19,31 @@ from pathlib import Path
 
 from .errors import FmuLoadError
 from .system import BASE_UNITS, Unit
+
+#: The Tool of the vendor annotations read here (docs/interfaces.md).
+VENDOR_TOOL = "pneusim"
+
+
+@dataclass(frozen=True)
+class MaxStep:
+    """The largest communication step at which an FMU's model holds, s, and why."""
+
+    value: float
+    reason: str
+
+
+@dataclass(frozen=True)
+class Check:
+    """The range of a variable where the FMU's model holds (None: no bound), and why."""
+
+    min: float | None
+    max: float | None
+    reason: str
+
+    def __str__(self) -> str:
+        lo = "-inf" if self.min is None else f"{self.min:g}"
+        hi = "inf" if self.max is None else f"{self.max:g}"
+        return f"[{lo}, {hi}]"
 
 
 @dataclass(frozen=True)
@@ -57,6 +86,11 @@ class ModelDescription:
     platforms: tuple[str, ...] = ()
     #: whether the FMU ships C sources (``sources/``)
     has_sources: bool = False
+    #: from the ``pneusim`` vendor annotations: the largest step, the variables' ranges,
+    #: the variables whose final values are results of a run
+    max_step: MaxStep | None = None
+    checks: dict[str, Check] = field(default_factory=dict)
+    summary: tuple[str, ...] = ()
 
     def by_causality(self, causality: str) -> list[Variable]:
         return [v for v in self.variables.values() if v.causality == causality]
@@ -127,7 +161,9 @@ def _read(path: Path, _mtime: int) -> ModelDescription:
     }
     cs = md.coSimulation
     de = md.defaultExperiment
+    max_step, checks, summary = _vendor(path)
     return ModelDescription(
+        max_step=max_step, checks=checks, summary=summary,
         path=path, model_name=md.modelName, model_identifier=cs.modelIdentifier,
         guid=md.guid, fmi_version=md.fmiVersion, variables=variables,
         units={u.name: _unit(u) for u in md.unitDefinitions},
@@ -148,6 +184,42 @@ def _contents(path: Path, identifier: str) -> tuple[tuple[str, ...], bool]:
                         if len(parts) == 3 and parts[0] == "binaries"
                         and parts[2].rsplit(".", 1)[0] == identifier})
     return tuple(platforms), any(n.startswith("sources/") and not n.endswith("/") for n in names)
+
+
+def _vendor(path: Path):
+    """``(MaxStep | None, {variable: Check}, (result variables))`` of the FMU's
+    ``pneusim`` annotations; an FMU without them has none. A malformed annotation is the
+    FMU's error, in one line."""
+    try:
+        if path.is_dir():
+            text = (path / "modelDescription.xml").read_bytes()
+        else:
+            with zipfile.ZipFile(path) as z:
+                text = z.read("modelDescription.xml")
+        root = ET.fromstring(text)
+    except (OSError, KeyError, zipfile.BadZipFile, ET.ParseError):
+        return None, {}, ()     # fmpy has read it: nothing of ours to find
+    tool = f"Tool[@name='{VENDOR_TOOL}']"
+    try:
+        node = root.find(f"VendorAnnotations/{tool}/MaxStep")
+        max_step = None if node is None else MaxStep(float(node.get("value")),
+                                                     node.get("reason", ""))
+        checks, summary = {}, []
+        for sv in root.iterfind("ModelVariables/ScalarVariable"):
+            ours = sv.find(f"Annotations/{tool}")
+            if ours is None:
+                continue
+            c = ours.find("Check")
+            if c is not None:
+                checks[sv.get("name")] = Check(*(None if c.get(k) is None else float(c.get(k))
+                                                 for k in ("min", "max")), c.get("reason", ""))
+            if ours.find("Summary") is not None:
+                summary.append(sv.get("name"))
+    except (TypeError, ValueError) as exc:
+        raise FmuLoadError(f"{path}: malformed {VENDOR_TOOL} annotation ({exc})") from None
+    if max_step is not None and not max_step.value > 0:
+        raise FmuLoadError(f"{path}: {VENDOR_TOOL} MaxStep must be > 0, got {max_step.value}")
+    return max_step, checks, tuple(summary)
 
 
 def _unit_name(v) -> str | None:

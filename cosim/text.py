@@ -37,11 +37,18 @@ def _fmu_info(md) -> str:
     lines = [f"FMU {md.model_name} ({md.path.name}), FMI {md.fmi_version} co-simulation",
              f"  canHandleVariableCommunicationStepSize: {_yn(md.can_handle_variable_step)}",
              f"  canGetAndSetFMUstate: {_yn(md.can_get_and_set_state)}",
-             f"  default step {_opt(md.default_step)} s, stop {_opt(md.default_stop)} s",
-             f"  {'variable':<24} {'causality':<20} {'type':<8} {'unit':<8} start"]
+             f"  default step {_opt(md.default_step)} s, stop {_opt(md.default_stop)} s"]
+    if md.max_step is not None:
+        lines.append(f"  largest step {md.max_step.value:.3g} s: {md.max_step.reason}")
+    lines.append(f"  {'variable':<24} {'causality':<20} {'type':<8} {'unit':<8} start")
     for v in sorted(md.variables.values(), key=lambda v: (v.causality, v.name)):
         lines.append(f"  {v.name:<24} {v.causality:<20} {v.type:<8} {v.unit or '-':<8} "
                      f"{'-' if v.start is None else v.start}")
+    if md.checks:
+        lines.append("  where the model holds:")
+        lines += [f"    {name} in {c}: outside, {c.reason}" for name, c in md.checks.items()]
+    if md.summary:
+        lines.append(f"  results of a run: {', '.join(md.summary)}")
     return "\n".join(lines)
 
 
