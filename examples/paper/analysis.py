@@ -8,15 +8,17 @@ from __future__ import annotations
 
 import numpy as np
 
-from models import metrics
+from models import half_car, metrics
 from models.pneumatic import PneumaticParams
+from models.reservoir import ReservoirParams
 from models.tyre import TyreParams
+from models.units import FREE_AIR_P, FREE_AIR_T, G, R_AIR
 
 from . import freqresp
 
-#: Air density at the reference state (P_ATM, T0), kg/m³: to quote air used as free air.
+#: Density of free air (1.013 bar, 20 °C), kg/m³: to quote air used as free air.
 _PP = PneumaticParams()
-RHO_FREE_AIR = _PP.p_atm / (_PP.R * _PP.T0)
+RHO_FREE_AIR = FREE_AIR_P / (R_AIR * FREE_AIR_T)
 
 
 def _dt(res):
@@ -115,6 +117,52 @@ def pressure_metrics(res, v_max=10.0):
     lag = max((x for x in lags if not np.isnan(x)), default=float("nan"))
     return {"err_rms": max(err) / 1e3, "lag": lag * 1e3, "t_sat": t_sat,
             "air": m * 1e3, "air_litres": m / RHO_FREE_AIR * 1e3}
+
+
+def air_budget(res):
+    """``models.metrics.air_budget`` of a pneumatic run, against the chambers' bias
+    pressure ``p_atm + p_bias``."""
+    return metrics.air_budget(res["time"], res["reservoir.m_used"], res["reservoir.p_supply"],
+                              _PP.p_init)
+
+
+#: A truck compressor's delivery, kg/s (the reservoir's default, ≈ 400 L/min free air).
+COMPRESSOR = ReservoirParams().m_dot_compressor
+
+
+def roll_gradient(p=None):
+    """Static roll gradient of the half car's body, rad per m/s² (steady state of eqs
+    5–6 under a constant lateral acceleration: ``A x + E a_y = 0``)."""
+    A, _, E = half_car.state_space(p or half_car.HalfCarParams())
+    return float(-np.linalg.solve(A, E[:, 0])[2])
+
+
+def deg_per_g(gradient):
+    """A roll gradient in rad per m/s² as degrees per g."""
+    return float(np.degrees(gradient) * G)
+
+
+def settling_time(t, x, band=0.05):
+    """Last time ``|x|`` exceeds ``band`` times its peak, s: after it the signal stays
+    within the band. The end of the record if it is still outside then."""
+    a = np.abs(np.asarray(x))
+    out = np.flatnonzero(a > band * a.max())
+    return float(t[out[-1]]) if out.size else float(t[0])
+
+
+def until(res, stop):
+    """The samples of a run up to ``stop`` s (to compare runs of different lengths)."""
+    keep = res["time"] <= stop + 1e-9
+    return {k: (v[keep] if isinstance(v, np.ndarray) and v.shape == keep.shape else v)
+            for k, v in res.items()}
+
+
+def unclipped_demand(res, car):
+    """The ideal actuator's demand as a chamber pressure before clipping to
+    ``[Patm, P_supply]``: side suffix -> ``Patm + Pbias + F_des/Ab``, Pa."""
+    names = {"": "lqr.F_des"} if car == "quarter" else {"_r": "lqr.F_r_des",
+                                                         "_l": "lqr.F_l_des"}
+    return {s: _PP.p_atm + _PP.p_bias + res[n] / _PP.Ab for s, n in names.items()}
 
 
 def demand_beyond_range(res, car):

@@ -15,8 +15,8 @@ from fmus.registry import UNITS
 from . import freqresp
 from .replay import SYSTEMS, TABLE_FILE, columns_read, table_from_run, table_output, write_table
 from .runner import PaperError, Run, ensure_dir, run_all
-from .scenarios import (EVENTS, EXAMPLES, HC_REPLAY, QC_REPLAY, STEP, event_runs, iso_runs,
-                        system_path)
+from .scenarios import (EVENTS, EXAMPLES, HC_REPLAY, QC_REPLAY, STEP, air_run, event_runs,
+                        iso_runs, system_path)
 
 FMU_DIR = EXAMPLES.parent / "build" / "fmus"
 
@@ -109,7 +109,7 @@ def plan(out_dir, events=EVENTS, frequency=True, iso=True):
         runs += event_runs(ev)
         runs.append(replay_run(ev, tables))
     if iso:
-        runs += iso_runs()
+        runs += iso_runs() + [air_run()]
     # Longest chain first (a run and the replay waiting for it), so that the two
     # workers finish together.
     chain = {r.name: r.stop for r in runs}
@@ -144,7 +144,10 @@ def main(out_dir="out/paper", workers=2):
     runs = plan(out)
     print(f"paper: {len(runs)} co-simulations on {min(workers, 2)} worker processes", flush=True)
     results = run_all(runs, workers=workers)
-    path = write_report(out, results, MULTISINE, wall=time.perf_counter() - t0, runs=runs)
+    wall = time.perf_counter() - t0     # the report states this very number
+    print(f"paper: {len(runs)} co-simulations done in {wall:.0f} s wall time", flush=True)
+    path = write_report(out, results, MULTISINE, wall=wall, runs=runs)
     page = write_document(path, path.with_suffix(".html"))  # the same report, interactive
-    print(f"paper: wrote {path} and {page.name} in {time.perf_counter() - t0:.0f} s", flush=True)
+    print(f"paper: wrote {path}, its figures and {page.name} in "
+          f"{time.perf_counter() - t0 - wall:.0f} s more", flush=True)
     return path

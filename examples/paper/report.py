@@ -10,9 +10,13 @@ from pathlib import Path
 
 import numpy as np
 
+from models.manoeuvre import ManoeuvreParams
+from models.pneumatic import PneumaticParams
+from models.units import free_air_l_per_min
+
 from . import analysis, figures, freqresp
-from .scenarios import (EVENTS, HC_REPLAY, ISO_CLASSES, ISO_SKIP, ISO_SPEED, QC_REPLAY,
-                        STEP)
+from .scenarios import (AIR_CLASS, AIR_STOP, EVENTS, HC_REPLAY, ISO_CLASSES, ISO_SKIP,
+                        ISO_SPEED, QC_REPLAY, STEP)
 
 _VARIANTS = ("passive", "lqr", "pneumatic")
 _NAMES = {"passive": "passive", "lqr": "LQR, ideal actuator", "pneumatic": "LQR, pneumatic"}
@@ -33,13 +37,19 @@ def _table(header, rows):
     return "\n".join(lines)
 
 
-def section_frequency(out, results, ms):
-    """Figs 3-4 and the model/measurement agreement at the two resonances."""
+def section_frequency(rec, results, ms):
+    """Figs 3-4 and the model/measurement agreement at the two resonances and over the
+    whole band."""
     measured = {v: analysis.measured_frf(results[f"fr_{v}"], ms) for v in ("passive", "lqr")}
-    figures.frequency_response(out / "fig03_sprung_acceleration.png", "a_s", ms, measured,
-                               "|a_s / z_r|, (m/s²)/m", "Fig 3: sprung-mass acceleration")
-    figures.frequency_response(out / "fig04_tyre_deflection.png", "defl_tyre", ms, measured,
-                               "|(z_u − z_r) / z_r|, m/m", "Fig 4: tyre deflection")
+    band = {"a_s": figures.frequency_response(
+                rec, "fig03", "fig03_sprung_acceleration.png", "a_s", ms, measured,
+                "|a_s / z_r|, (m/s²)/m", "Fig 3: sprung-mass acceleration"),
+            "defl_tyre": figures.frequency_response(
+                rec, "fig04", "fig04_tyre_deflection.png", "defl_tyre", ms, measured,
+                "|(z_u − z_r) / z_r|, m/m", "Fig 4: tyre deflection")}
+    (b_out, b_var), (b_d, b_f) = max(
+        (((o, v), d) for o, per in band.items() for v, d in per.items()),
+        key=lambda kv: abs(kv[1][0]))
     f_body, f_hop = freqresp.resonances()
     points = {"body mode": f_body, "wheel hop": f_hop}
     agree = {v: analysis.frf_agreement(measured[v], ms, v == "lqr", points)
@@ -72,9 +82,12 @@ and (9) from `models/`. The tyre stayed in contact throughout: {"yes" if contact
 
 Largest difference at the resonances: {_pct(worst)}, so model and co-simulation agree
 {"within" if worst <= 0.05 else "NOT within"} 5 % at the body mode and at wheel hop.
+Over the whole band, {ms.freqs[0]:.1f}–{ms.freqs[-1]:.0f} Hz (the lower panels: every
+excited frequency), the largest difference is {_pct(b_d)}, at {b_f:.1f} Hz
+({_NAMES[b_var]}, {"a_s" if b_out == "a_s" else "tyre deflection"}).
 The difference is what the {STEP * 1e3:g} ms coupling adds: the tyre force is held over
 each step, a delay of about half a step in a stiff spring, so it grows toward wheel hop
-and shrinks in proportion to the step.
+and above it, and shrinks in proportion to the step.
 
 At the body mode ({ms.freqs[ib]:.1f} Hz) the LQR changes the sprung-mass acceleration by
 {_pct(gain)}; at wheel hop ({ms.freqs[ih]:.1f} Hz) it changes the tyre deflection by
@@ -84,19 +97,25 @@ cost of slightly more tyre deflection, is {"reproduced" if gain < 0 and cost > 0
 """
 
 
-def section_roll(out, results):
+def section_roll(rec, results):
     """Figs 5-6: roll in the double lane change, with the saturation count."""
     runs = {v: results[f"hc_dlc_{v}"] for v in _VARIANTS}
-    figures.roll(out / "fig05_body_roll.png", runs, "car.alpha_s",
-                 "Fig 5: sprung-mass (body) roll, double lane change")
-    figures.roll(out / "fig06_axle_roll.png", runs, "car.alpha_u",
-                 "Fig 6: unsprung-mass (axle) roll, double lane change")
-    roll = {v: analysis.roll_metrics(r) for v, r in runs.items()}
+    scale = _ay_scale(runs["passive"])
+    figures.roll(rec, "fig05", "fig05_body_roll.png", runs, "car.alpha_s",
+                 "Fig 5: sprung-mass (body) roll, double lane change", scale)
+    figures.roll(rec, "fig06", "fig06_axle_roll.png", runs, "car.alpha_u",
+                 "Fig 6: unsprung-mass (axle) roll, double lane change", scale)
+    stop = runs["lqr"]["time"][-1]
+    passive = runs["passive"]
+    settle = analysis.settling_time(passive["time"], passive["car.alpha_s"])
+    settled = settle < passive["time"][-1] - 1.0
+    # the table compares the same span of every run: the manoeuvre's
+    roll = {v: analysis.roll_metrics(analysis.until(r, stop)) for v, r in runs.items()}
+    grad = analysis.roll_gradient()
     rows = [[_NAMES[v], f"{m['body_peak']:.3f}", f"{m['body_rms']:.3f}",
              f"{m['axle_peak']:.3f}", f"{m['axle_rms']:.3f}"] for v, m in roll.items()]
     pm = analysis.pressure_metrics(runs["pneumatic"])
     beyond = analysis.demand_beyond_range(runs["pneumatic"], "half")
-    stop = runs["lqr"]["time"][-1]
     ay = np.max(np.abs(runs["passive"]["manoeuvre.a_y"]))
     fr = np.max(np.abs(runs["lqr"]["lqr.F_r_des"] - runs["lqr"]["lqr.F_l_des"]))
     ratio = roll["passive"]["body_peak"] / max(roll["lqr"]["body_peak"], 1e-12)
@@ -108,10 +127,23 @@ def section_roll(out, results):
 
 ![Fig 6](fig06_axle_roll.png)
 
-ISO 3888-1 lane change at 50 km/h, lateral acceleration scaled by 1/10 as in the paper
-(peak {ay:.2f} m/s²), {stop:g} s.
+ISO 3888-1 lane change at 50 km/h, the car's lateral acceleration scaled by 1/10 as in
+the paper (the figures' lower panels, ×{scale:g}; peak {ay:.2f} m/s²), {stop:g} s for the
+controlled cars. The passive car runs {passive["time"][-1]:g} s: its body roll mode
+(0.27 Hz, 10 % damping) rings on after the manoeuvre, and it
+{f"settles (within 5 % of its peak) by {settle:.1f} s" if settled else
+ f"has NOT settled by {passive['time'][-1]:g} s (still beyond 5 % of its peak at {settle:.1f} s)"}.
+The table compares the first {stop:g} s of every run.
 
 {_table(["system", "body peak, deg", "body RMS, deg", "axle peak, deg", "axle RMS, deg"], rows)}
+
+Why the passive body rolls {roll['passive']['body_peak']:.1f}° at only {ay / 9.81:.3f} g:
+the paper's parameters (Table II, docs/physics.md §3: a 0.807 m spring base under a
+centre of gravity 1.6 m high) give a static roll gradient of
+{grad:.3f} rad per m/s², {analysis.deg_per_g(grad):.0f}°/g (the steady state of eqs
+5–6). A real truck's body rolls of the order of 5–15°/g (a passenger car's 3–7°/g): this
+vehicle is barely stable in roll, which is what makes the lane change a hard case for
+any actuator.
 
 The ideal actuator cuts the peak body roll {ratio:.0f}-fold: the paper's "active force
 actuator can considerably reduce the sprung mass roll" holds. It asks up to
@@ -128,32 +160,49 @@ the supply pressure and at atmosphere.
 """
 
 
+def _ay_scale(res):
+    """The manoeuvre's scale on the car's lateral acceleration (the paper's 1/10)."""
+    return ManoeuvreParams().scale
+
+
 def _pressure_row(name, m, beyond=None):
     return [name, f"{m['err_rms']:.1f}", _ms(m["lag"]), f"{m['t_sat']:.3f}",
             f"{m['air']:.2f} ({m['air_litres']:.1f} L)",
             "" if beyond is None else f"{beyond:.3f}"]
 
 
-def section_pressure(out, results):
+def section_pressure(rec, results):
     """Figs 8-13: desired and actual chamber pressure, replayed and in the loop."""
     parts, rows = [], []
     for ev in sorted(EVENTS, key=lambda e: e.figure):
         rp, cl = results[f"{ev.key}_replay"], results[f"{ev.key}_pneumatic"]
         png = f"fig{ev.figure:02d}_pressure_{ev.key}.png"
-        figures.pressure(out / png, rp, cl, f"Fig {ev.figure}")
-        mr, mc = analysis.pressure_metrics(rp), analysis.pressure_metrics(cl)
+        window = figures.event_window(rp)
         beyond = analysis.demand_beyond_range(results[f"{ev.key}_lqr"] | {
             "reservoir.p_supply": rp["reservoir.p_supply"]}, ev.car)
+        raw = None
+        if beyond > 0:   # the demand left the chamber's range: draw it unclipped too
+            raw = (analysis.unclipped_demand(results[f"{ev.key}_lqr"], ev.car),
+                   analysis.unclipped_demand(cl, ev.car))
+        figures.pressure(rec, f"fig{ev.figure:02d}", png, rp, cl, f"Fig {ev.figure}", window,
+                         raw, caption=(f"demand beyond the chamber's range for {beyond:.2f} s"
+                                       if beyond > 0 else "inside the chamber's range"))
+        mr, mc = analysis.pressure_metrics(rp), analysis.pressure_metrics(cl)
         rows.append(_pressure_row(f"Fig {ev.figure} replay", mr, beyond))
         rows.append(_pressure_row(f"Fig {ev.figure} closed loop", mc))
         sat = "saturate" if mr["t_sat"] + mc["t_sat"] > 0 else "stay inside their range"
+        outside = (f" The demand lies beyond the chamber's range for {beyond:.2f} s: the "
+                   f"dotted lines are it unclipped, the dashed ones what the controller "
+                   f"asks (clipped to [Patm, P_supply])." if beyond > 0 else "")
         parts.append(f"""### Fig {ev.figure}: {ev.title}
 
 ![Fig {ev.figure}]({png})
 
 Replayed demand: RMS error {mr['err_rms']:.1f} kPa, lag {_ms(mr['lag'])} ms; closed loop:
 {mc['err_rms']:.1f} kPa, {_ms(mc['lag'])} ms. The regulators {sat} (replay {mr['t_sat']:.3f} s,
-closed loop {mc['t_sat']:.3f} s at 0 or 10 V).
+closed loop {mc['t_sat']:.3f} s at 0 or 10 V). The middle row zooms on
+{window[0]:.2f}–{window[1]:.2f} s, the fastest change of the demand, where the lag shows;
+the bottom row is the tracking error there.{outside}
 """)
     lags = [float(r[2]) for r in rows if r[2] != "–"] or [float("nan")]
     by_fig = sorted(((max(float(r[2]) for r in rows[i:i + 2] if r[2] != "–"), ev.figure)
@@ -163,9 +212,11 @@ closed loop {mc['t_sat']:.3f} s at 0 or 10 V).
     slowest = " and ".join(f"{f} ({lag:.1f} ms)" for lag, f in by_fig[:2])
     head = f"""## Figs 8–13: desired and actual chamber pressure
 
-Top of each figure: the paper's method, the force demand of the ideal-actuator run
+Left of each figure: the paper's method, the force demand of the ideal-actuator run
 (and its deflection) replayed through a `Table` into controller + actuator + reservoir;
-bottom: the pneumatic actuator in the closed loop. Controller and actuator step at the
+right: the pneumatic actuator in the closed loop. Desired pressure dashed (black; grey
+for the left chamber), actual solid (blue; orange for the left); panels side by side
+share their y-limits. Controller and actuator step at the
 {STEP * 1e3:g} ms base step: sampled at a step h, the law (22) with C = 400 1/s tracks
 without overshoot up to h ≈ 2.7 ms in our model (the regulator's own pressure feedback
 helps; 1.25 ms with the opening held), and at {STEP * 1e3:g} ms its RMS tracking error is
@@ -244,6 +295,68 @@ from the reservoir for the pneumatic actuator.
 """
 
 
+_AIR_RUNS = (("iso_B_pneumatic", "ISO 8608 class B, quarter car"),
+             ("iso_C_pneumatic", "ISO 8608 class C, quarter car"),
+             ("air_budget", f"ISO 8608 class {AIR_CLASS}, quarter car, {AIR_STOP:g} s"),
+             ("hc_dlc_pneumatic", "double lane change, half car (two chambers)"))
+
+
+def section_air(rec, results):
+    """The air budget of the pneumatic scheme against a truck compressor."""
+    rows, budgets = [], {}
+    for name, what in _AIR_RUNS:
+        r = results[name]
+        b = budgets[name] = analysis.air_budget(r)
+        low = "never" if b["t_low"] is None else f"{b['t_low']:.1f}"
+        rows.append([what, f"{r['time'][-1]:g}", f"{1e3 * b['mean']:.1f} ({b['mean_l_min']:.0f})",
+                     f"{1e3 * b['peak_window']:.1f}", low,
+                     f"{b['needed_l_min']:.0f} ({b['needed'] / analysis.COMPRESSOR:.1f}×)"])
+    res, b = results["air_budget"], budgets["air_budget"]
+    p_bias = PneumaticParams().p_init
+    figures.air(rec, "fig14", "fig14_air_budget.png", res, b, p_bias, analysis.COMPRESSOR,
+                f"Air budget: ISO 8608 class {AIR_CLASS} at {ISO_SPEED * 3.6:.0f} km/h, "
+                f"pneumatic quarter car")
+    need = b["needed"] / analysis.COMPRESSOR
+    defl = figures.moving_mean(res["time"], res["car.defl"], 2.0)
+    sink = 1e3 * (defl[-1] - defl[0])       # the suspension's 2 s mean, end against start
+    moved = (f"the body sinks: the suspension's 2 s mean deflection ends {-sink:.0f} mm "
+             f"lower" if sink < -1.0 else f"the suspension's 2 s mean deflection ends "
+             f"{sink:+.1f} mm from its start")
+    low = ("the supply stays above the chambers' bias pressure over the run" if b["t_low"]
+           is None else f"the 90 L reservoir falls below the chambers' bias pressure at "
+           f"{b['t_low']:.1f} s, after which the chamber cannot hold its preload and "
+           f"{moved}")
+    dlc = budgets["hc_dlc_pneumatic"]
+    dlc_g = 1e3 * float(results["hc_dlc_pneumatic"]["reservoir.m_used"][-1])
+    verdict = ("so the scheme as the paper runs it cannot be sustained on such a road by "
+               "a truck's compressor: it needs several times the supply, a larger bias "
+               "volume, a lower bandwidth on rough roads, or a passive mode there" if need > 1
+               else "within what a truck's compressor delivers")
+    return f"""## Air budget
+
+![Fig 14](fig14_air_budget.png)
+
+Air drawn from the 90 L reservoir (900 kPa gauge at the start, no compressor running), as
+mass flow and as free air (1.013 bar, 20 °C): the mean over the run, the largest 1 s
+mean, when the supply fell below the chambers' bias pressure (450 kPa gauge: below it
+an actuator cannot even hold its preload), and the compressor delivery the run needs:
+the mean draw while the supply was still above the bias pressure, and that as a
+multiple of a truck compressor's {1e3 * analysis.COMPRESSOR:g} g/s
+({free_air_l_per_min(analysis.COMPRESSOR):.0f} L/min).
+
+{_table(["run", "s", "mean, g/s (L/min)", "peak 1 s, g/s", "supply < bias at, s",
+         "compressor needed, L/min"], rows)}
+
+On a class {AIR_CLASS} road at {ISO_SPEED * 3.6:.0f} km/h one corner of the active scheme
+draws {1e3 * b['needed']:.1f} g/s while it is supplied, {need:.1f} times what a truck
+compressor delivers; {low}. Fig 14: the supply
+pressure against the bias pressure, the air drawn against the compressor's delivery and
+what the run needs, and the suspension's 2 s mean deflection. A lane change costs far less
+({dlc_g:.0f} g for both chambers, {1e3 * dlc['mean']:.1f} g/s over {results['hc_dlc_pneumatic']['time'][-1]:g} s), {verdict}.
+The paper reports no air consumption.
+"""
+
+
 def section_runs(results, runs):
     """Appendix: every run with its system, inputs, simulated and wall time."""
     rows = []
@@ -283,10 +396,12 @@ def write_report(out, results, ms, wall, runs=()):
         The runs, for the appendix (left out if empty).
     """
     out = Path(out)
-    parts = [section_frequency(out, results, ms), section_roll(out, results),
-             section_pressure(out, results), section_ride(results)]
+    rec = figures.Recorder(out)
+    parts = [section_frequency(rec, results, ms), section_roll(rec, results),
+             section_pressure(rec, results), section_ride(results), section_air(rec, results)]
     if runs:
         parts.append(section_runs(results, runs))
+    rec.write()
     body = "\n".join(parts)
     sims = sum(r["_wall"] for r in results.values())
     text = f"""# Bhandari & Subramanian (2010), reproduced by co-simulation

@@ -94,6 +94,14 @@ EVENTS = (
 ISO_CLASSES = ("B", "C")
 ISO_STOP, ISO_SKIP = 10.0, 1.0
 
+#: The passive half car in the lane change runs on until its body settles (its roll
+#: mode, 0.27 Hz at 10 % damping, decays in ~24 s), s.
+PASSIVE_DLC_STOP = 30.0
+
+#: The air-budget run: the pneumatic quarter car on class C at 60 km/h, long enough for
+#: the 90 L reservoir to fall below the chambers' bias pressure, s.
+AIR_CLASS, AIR_STOP = "C", 30.0
+
 
 def system_path(name):
     """Path of an example system, e.g. ``"quarter_car_lqr"`` -> examples/quarter_car_lqr.ssd."""
@@ -126,17 +134,28 @@ def event_runs(ev):
             vehicle_run(f"{ev.key}_pneumatic", ev.car, "pneumatic", ev.params, ev.stop,
                         f"Fig {ev.figure}: {ev.title}, LQR pneumatic")]
     if ev.key == "hc_dlc":
-        runs.append(vehicle_run("hc_dlc_passive", "half", "passive", ev.params, ev.stop,
-                                "Figs 5-6: double lane change, passive"))
+        runs.append(vehicle_run("hc_dlc_passive", "half", "passive", ev.params,
+                                PASSIVE_DLC_STOP, "Figs 5-6: double lane change, passive"))
     return runs
+
+
+def iso_params(cls):
+    """Start values of an ISO 8608 road at 60 km/h from t = 0 (seed 1)."""
+    return {"road.kind": "iso8608", "road.iso_class": cls, "road.speed": ISO_SPEED,
+            "road.seed": 1, "road.t0": 0.0}
+
+
+def air_run():
+    """The air budget: the pneumatic quarter car on a class C road for AIR_STOP s."""
+    return vehicle_run("air_budget", "quarter", "pneumatic", iso_params(AIR_CLASS), AIR_STOP,
+                       f"Air budget: ISO 8608 class {AIR_CLASS}, pneumatic, {AIR_STOP:g} s")
 
 
 def iso_runs():
     """Ride-table runs: passive / LQR / pneumatic on ISO 8608 class B and C at 60 km/h."""
     runs = []
     for cls in ISO_CLASSES:
-        params = {"road.kind": "iso8608", "road.iso_class": cls, "road.speed": ISO_SPEED,
-                  "road.seed": 1, "road.t0": 0.0}
+        params = iso_params(cls)
         for variant in ("passive", "lqr", "pneumatic"):
             runs.append(vehicle_run(f"iso_{cls}_{variant}", "quarter", variant, params,
                                     ISO_STOP, f"Table: ISO 8608 class {cls}, {variant}"))
