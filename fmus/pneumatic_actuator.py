@@ -73,7 +73,8 @@ class PneumaticActuator(UnitSlave):
         self.F_act, self.F_total = float(m.F_act), float(m.F_total)
         self.m_dot, self.m_vented = float(m.m_dot), float(m.m_vented)
         self.p_gauge = self.p - m.params.p_atm
-        self.p_over_supply = self.p - m.p_supply
+        # against the supply of the step just taken (the input's start before one)
+        self.p_over_supply = self.p - (self.p_supply if m.p_supply is None else m.p_supply)
 
     def advance(self, t, h):
         self.model.step(self.v_reg, self.defl, self.defl_rate, self.p_supply, h)

@@ -61,8 +61,8 @@ class Actuator:
         Chamber pressure, Pa (absolute).
     T : float
         Chamber temperature at the end of the last step (eq 17's isentropic law), K.
-    p_supply : float
-        Supply pressure of the last step, Pa (the initial pressure before one).
+    p_supply : float or None
+        Supply pressure of the last step, Pa (None before the first).
     m_dot : float
         Mean mass flow drawn from the supply over the last step, kg/s (>= 0).
     m_vented : float
@@ -82,7 +82,7 @@ class Actuator:
         self.n_substeps = 0             # sub-steps taken in the last step, for diagnosis
         # chamber temperature at the end of the last step, K (T0 at p_init)
         self.T = held_rates(params, 0.0, self.p, params.h0, 0.0)(0.0, self.p)[2]
-        self.p_supply = self.p          # supply pressure of the last step, Pa
+        self.p_supply = None            # supply pressure of the last step, Pa
         self._h_sub = None              # proposed next sub-step, s
         self._height_end = None         # h0 + defl extrapolated to the end of the last step
 
