@@ -60,7 +60,10 @@ def _parser() -> argparse.ArgumentParser:
                      metavar="COMPONENT.VAR=VALUE")
     run.add_argument("--record", action="append", metavar="COMPONENT.VAR")
     run.add_argument("--algorithm", choices=ALGORITHMS, default=ALGORITHMS[0])
-    run.add_argument("--plot", help="PNG of the recorded variables")
+    run.add_argument("--plot", help="PNG of the recorded variables (grouped by unit, at "
+                     "most 8 panels a file: more go to NAME_2.png, ...)")
+    run.add_argument("--plot-vars", action="append", metavar="PATTERN",
+                     help="variables to plot (glob, e.g. 'actuator*.p'; default all recorded)")
     info = sub.add_parser("info", help="describe an FMU or a system")
     info.add_argument("path")
     check = sub.add_parser("check", help="check a system against its FMUs")
@@ -143,8 +146,12 @@ def _run(args) -> int:
     print(f"{args.system}: {len(res.data)} samples to t = {res.data['time'][-1]:.9g} s"
           + (f", written to {args.out}" if args.out else ""))
     if args.plot:
-        _plot(res, args.plot, args.record)
-        print(f"plot written to {args.plot}")
+        from .plot import write as plot
+
+        pngs, constant = plot(res, args.plot, args.plot_vars)
+        print(f"plot written to {', '.join(map(str, pngs))}"
+              + (f" ({len(constant)} constant signal(s) left out, listed in the caption)"
+                 if constant else ""))
     if not args.out and not args.plot:
         _summary(res)
     return 0
@@ -156,26 +163,6 @@ def _summary(res) -> None:
         col = res[name]
         print(f"  {name:<28} last {col[-1]: .6g}  min {col.min(): .6g}  max {col.max(): .6g}"
               f"  {res.units.get(name, '')}")
-
-
-def _plot(res, path, chosen) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from .figures import save
-
-    names = list(chosen or res.columns[1:])
-    fig, axes = plt.subplots(len(names), 1, sharex=True, squeeze=False,
-                             figsize=(8, 1.8 * len(names) + 1))
-    for ax, name in zip(axes[:, 0], names):
-        ax.plot(res["time"], res[name])
-        ax.set_ylabel(f"{name}\n[{res.units.get(name) or '-'}]", fontsize=8)
-        ax.grid(True, alpha=0.3)
-    axes[-1, 0].set_xlabel("time [s]")
-    fig.tight_layout()
-    save(fig, path)
 
 
 def _info(args) -> int:
