@@ -41,7 +41,8 @@ class CsvRecorder(Observer):
     """Write ``time`` and one column per variable AS THE RUN GOES, plus a JSON sidecar.
 
     Rows are flushed at least every ``flush_interval`` seconds of wall time and at the
-    end, also when the run fails, so a failed run keeps what it computed. The sidecar
+    end, also when the run fails, so a failed run keeps what it computed. Values are
+    written as ``repr`` (exact), a negative zero as ``0.0``. The sidecar
     ``<file>.json`` holds each column's unit and the run's provenance (``meta``); after
     the run it also says whether the run completed and, if not, why.
 
@@ -81,7 +82,9 @@ class CsvRecorder(Observer):
 
     def observe(self, t, values):
         try:
-            self._file.write(repr(float(t)) + "," + ",".join(map(repr, values.tolist())) + "\n")
+            # + 0.0 makes a -0.0 (an FMU's -(0.0 * k), say) the 0.0 it means
+            self._file.write(repr(float(t) + 0.0) + ","
+                             + ",".join(map(repr, (values + 0.0).tolist())) + "\n")
             now = _time.monotonic()
             if now - self._last_flush > self.flush_interval:
                 self._file.flush()

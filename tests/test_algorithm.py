@@ -173,6 +173,20 @@ def test_a_csv_that_cannot_be_written_during_the_run_is_an_output_error(tmp_path
     assert rec._file is None
 
 
+def test_the_csv_writes_a_negative_zero_as_zero_and_every_other_value_exactly(tmp_path):
+    """An LQR's -(k·0.0) is -0.0: the CSV says 0.0; the rest round-trips (repr)."""
+    from cosim.observers import CsvRecorder
+
+    rec = CsvRecorder(tmp_path / "r.csv")
+    rec.start(["a", "b", "c"], {}, {})
+    x = np.array([-0.0, -1e-300, 0.1 + 0.2])
+    rec.observe(-0.0, x)
+    rec.finish(None)
+    row = (tmp_path / "r.csv").read_text().splitlines()[1].split(",")
+    assert row == ["0.0", "0.0", "-1e-300", repr(0.1 + 0.2)]
+    assert [float(v) for v in row[1:]] == list(x) and "-0.0" not in row
+
+
 def test_a_run_extracts_no_other_platforms_binaries_and_no_documentation():
     import fmpy
 
