@@ -207,7 +207,9 @@ def _view(args) -> int:
     if args.open:
         import webbrowser
 
-        webbrowser.open(page.resolve().as_uri())
+        if not webbrowser.open(page.resolve().as_uri()):
+            print(f"cosim: warning: no browser could be started (set BROWSER): open "
+                  f"{page.resolve().as_uri()} yourself", file=sys.stderr)
     return 0
 
 

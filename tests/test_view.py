@@ -2,6 +2,7 @@
 command's errors. References: brute-force loops over the samples and the cases."""
 import itertools
 import json
+import os
 import subprocess
 import sys
 
@@ -115,6 +116,28 @@ def test_view_writes_pages_beside_the_results(tmp_path):
     assert proc.returncode == 0, proc.stderr
     assert sorted(p.name for p in (tmp_path / "pages" / "s_cases").iterdir()) == [
         "case_0.html", "case_5.html"]
+
+
+def test_open_hands_the_page_to_the_browser_the_user_chose(tmp_path):
+    """--open starts $BROWSER (webbrowser's rule) with the page's file:// URI; with no
+    browser to start it says so, and the page is written all the same."""
+    report = view_tasks.write_report(tmp_path / "rep")
+    got = tmp_path / "opened.txt"
+    browser = tmp_path / "browser.sh"
+    browser.write_text(f'#!/bin/sh\nprintf "%s" "$1" > {got}\n')
+    browser.chmod(0o755)
+    env = {**os.environ, "BROWSER": f"{browser} %s"}
+    proc = subprocess.run([sys.executable, "-m", "cosim", "view", str(report), "--open"],
+                          cwd=ROOT, capture_output=True, text=True, timeout=60, env=env)
+    assert proc.returncode == 0, proc.stderr
+    assert got.read_text() == (tmp_path / "rep" / "report.html").resolve().as_uri()
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    env.update(BROWSER=str(tmp_path / "no-such-browser"), PATH=str(tmp_path))
+    proc = subprocess.run([sys.executable, "-m", "cosim", "view", str(report), "--open"],
+                          cwd=ROOT, capture_output=True, text=True, timeout=60, env=env)
+    assert proc.returncode == 0, proc.stderr
+    assert "cosim: warning: no browser could be started" in proc.stderr
+    assert (tmp_path / "rep" / "report.html").is_file()
 
 
 @pytest.mark.parametrize("content, name, fragments", [
