@@ -43,3 +43,9 @@ class Road(UnitSlave):
     def compute_outputs(self):
         z, v = self.model.zv(self.time)
         self.z_r, self.v_r = float(z), float(v)
+
+    def advance(self, t, h):
+        # stateless: the first step's size puts the road on its grid of times (a
+        # SineGrid: the ISO 8608 road's waves rotated, not summed, at each step)
+        if self.model.step is None:
+            self.model.use_step(h)

@@ -76,25 +76,81 @@ class SineSum:
         return float(np.cos(arg) @ self.amplitude), float(np.sin(arg) @ self._neg_ka)
 
     def sample(self, length, dx, block=1024):
-        """h on the uniform grid x = 0, dx, 2dx, … < length, m; fast for long roads.
-
-        Within a block of points x_b + j dx the waves are rotated by the fixed
-        factors exp(i k j dx), so a block costs one complex matrix-vector product
-        instead of (points × waves) cosines.
+        """h on the uniform grid x = 0, dx, 2dx, … < length, m; fast for long roads
+        (:class:`SineGrid`, a block of points a matrix product).
 
         Returns
         -------
         (ndarray, ndarray)
             x in m and h(x) in m.
         """
-        x = np.arange(int(np.ceil(length / dx))) * dx
-        rot = np.exp(1j * np.multiply.outer(np.arange(block) * dx, self._k))
-        h = np.empty(x.size)
-        for i in range(0, x.size, block):
-            c = self.amplitude * np.exp(1j * (self._k * x[i] + self.phase))
-            m = min(block, x.size - i)
-            h[i:i + m] = (rot[:m] @ c).real
-        return x, h
+        count = int(np.ceil(length / dx))
+        grid = SineGrid(self, 0.0, dx, block=min(block, max(count, 1)))
+        h = np.concatenate([grid.block_values(m)[0]
+                            for m in range(-(-count // grid.block))])[:count]
+        return np.arange(count) * dx, h
+
+
+class SineGrid:
+    """A :class:`SineSum` at the points x_j = x0 + j dx, j integer: h and dh/dx for a
+    matrix-vector product per point instead of a cosine and a sine per wave.
+
+    A wave's phasor aᵢ exp(i(kᵢ x_j + φᵢ)), kᵢ = 2π nᵢ, is its phasor at the first
+    point of j's block, x_{mB} with m = j // B (computed with cos and sin, exactly as
+    :meth:`SineSum.height_slope` does), rotated by exp(i kᵢ c dx), c = j − mB, from a
+    table of B rows made once. So the value at x_j is a function of j alone, not of
+    the points asked for before it: a state restored, a reset or a jump give it bit
+    for bit, and no rounding accumulates from block to block (the rotation is within
+    a few ulp of the direct sum; tests/test_road.py bounds it over 60 s of road).
+
+    Parameters
+    ----------
+    profile : SineSum
+    x0, dx : float
+        The grid's origin and spacing, m.
+    block : int
+        Points per block B (the table is B × 2N doubles for N waves).
+    """
+
+    def __init__(self, profile, x0, dx, block=64):
+        self.profile, self.x0, self.dx, self.block = profile, float(x0), float(dx), int(block)
+        arg = np.multiply.outer(np.arange(self.block) * self.dx, profile._k)
+        #: row c: cos(kᵢ c dx), then sin(kᵢ c dx)
+        self._rot = np.concatenate([np.cos(arg), np.sin(arg)], axis=1)
+        self._m, self._u = None, None
+
+    def _anchor(self, m):
+        """The rows (h; dh/dx) that the block's rotations are multiplied by."""
+        p = self.profile
+        arg = p._k * (self.x0 + m * self.block * self.dx) + p.phase
+        c, s = np.cos(arg), np.sin(arg)
+        # h = Σ a cos(α + β) = Σ a (cos α cos β − sin α sin β); dh/dx = Σ −ka sin(α + β)
+        self._u = np.stack([np.concatenate([p.amplitude * c, -p.amplitude * s]),
+                            np.concatenate([p._neg_ka * s, p._neg_ka * c])])
+        self._m = m
+
+    def height_slope(self, j):
+        """h (m) and dh/dx at x_j, as floats: the per-step call."""
+        m, c = divmod(j, self.block)
+        if m != self._m:
+            self._anchor(m)
+        h, dh = np.dot(self._u, self._rot[c]).tolist()
+        return h, dh
+
+    def block_values(self, m):
+        """h (m) and dh/dx at the B points of block m, as two arrays (one matrix
+        product; within rounding of, not bit-identical to, :meth:`height_slope`)."""
+        if m != self._m:
+            self._anchor(m)
+        return self._u @ self._rot.T
+
+    # The table is a function of (profile, x0, dx, block): an FMU state shares it
+    # rather than copying it (deepcopy), and a pickled state rebuilds it.
+    def __deepcopy__(self, memo):
+        return self
+
+    def __reduce__(self):
+        return SineGrid, (self.profile, self.x0, self.dx, self.block)
 
 
 def iso8608_profile(iso_class="C", n_min=0.011, n_max=2.83, n_waves=2000, seed=0):

@@ -319,6 +319,21 @@ def test_half_car_static_roll_against_hand_solved_equilibrium(fmu_dir):
     assert end[2] == pytest.approx(s / 2 * (a2 - a1), rel=1e-3) and end[3] == -end[2]
 
 
+def test_iso_road_unit_is_the_direct_sum_of_its_waves(fmu_dir):
+    # stepped by fmpy's master: the unit evaluates its road on the grid of its step
+    # (models.road.SineGrid); the plain sum of the 2000 waves is the reference
+    from models.road import Road, RoadParams
+
+    start = {"kind": "iso8608", "iso_class": "C", "speed": 20.0, "seed": 3, "t0": 0.2,
+             "fade": 0.5}
+    names, rows = run_fresh("tests.fmu_tasks:simulate", _fmu(fmu_dir, "Road"), 1e-3, 10.0,
+                            start)
+    t, z, v = np.array(rows)[::7, [names.index(n) for n in ("time", "z_r", "v_r")]].T
+    z_ref, v_ref = Road(RoadParams(**start)).zv(t)
+    assert np.max(np.abs(z - z_ref)) <= 1e-9 and np.max(np.abs(v - v_ref)) <= 1e-9
+    assert np.max(np.abs(z)) > 0.02 and np.all(z[t < 0.2] == 0.0)
+
+
 def test_signal_units_and_algebraic_units_against_closed_forms(fmu_dir, csv_file):
     calls = [
         ("simulate", (_fmu(fmu_dir, "Road"), 1e-3, 1.0,

@@ -1,5 +1,6 @@
 """Road profiles against closed forms, numerical derivatives and ISO 8608's PSD."""
 import copy
+import pickle
 
 import numpy as np
 import pytest
@@ -129,6 +130,57 @@ def test_iso_road_in_time_starts_at_zero_and_follows_the_profile():
     np.testing.assert_allclose(road.v(t), 20.0 * profile.slope(20.0 * (t - 0.5)), atol=1e-13)
     clone = copy.deepcopy(road)
     assert clone.z(2.0) == road.z(2.0)
+
+
+@pytest.mark.parametrize("speed, t0, fade, h", [(60 / 3.6, 0.5, 1.0, 1e-3),
+                                                 (25.0, 0.0, 0.0, 1e-3),
+                                                 (8.3, 0.1234, 0.3, 5e-4)])
+def test_iso_road_on_a_step_grid_is_the_direct_sum(speed, t0, fade, h):
+    # the waves rotated from a block's anchor (SineGrid) against the plain sum of
+    # 2000 cosines at x = speed (t - t0), over 60 s of road (up to 1.5 km)
+    p = RoadParams(kind="iso8608", iso_class="C", seed=11, speed=speed, t0=t0, fade=fade)
+    road = Road(p)
+    road.use_step(h)
+    # ~1000 times, an odd stride: every offset within a block of 64 comes up
+    j = np.arange(0, round(60.0 / h) + 1, int(0.061 / h) | 1)
+    zv = np.array([road.zv(float(k * h)) for k in j])
+    t = j * h
+    profile = iso8608_profile("C", seed=11)
+    x = speed * np.maximum(t - t0, 0.0)
+    w = np.clip((t - t0) / fade, 0.0, 1.0) if fade else (t >= t0) * 1.0
+    dw = np.where((w > 0) & (w < 1), 0.5 * np.pi / (fade or 1) * np.sin(np.pi * w), 0.0)
+    w = 0.5 * (1 - np.cos(np.pi * w)) if fade else w
+    height = profile.height(x)
+    z_ref = w * height
+    v_ref = dw * height + w * speed * profile.slope(x)
+    assert np.max(np.abs(zv[:, 0] - z_ref)) <= 1e-9
+    assert np.max(np.abs(zv[:, 1] - v_ref)) <= 1e-9
+    assert np.max(np.abs(z_ref)) > 0.02     # a class C road, not a flat one
+    # a time off the grid is the direct sum itself
+    off = 12.3456789e-4 + 3.0
+    assert road.zv(off) == Road(p).zv(off)
+
+
+def test_iso_road_on_a_step_grid_is_a_function_of_t_alone():
+    # whatever was asked before (forwards, backwards, a jump, a copy, a pickle),
+    # the value at a time is the same bits
+    p = RoadParams(kind="iso8608", iso_class="D", seed=5, t0=0.2, fade=0.5)
+    times = [k * 1e-3 for k in range(0, 3000, 13)]
+    first = Road(p)
+    first.use_step(1e-3)
+    forwards = [first.zv(t) for t in times]
+    assert len(set(forwards)) == 1 + sum(t > 0.2 for t in times)   # 0 before t0
+    again = Road(p)
+    again.use_step(1e-3)
+    assert [again.zv(t) for t in reversed(times)][::-1] == forwards
+    for clone in (copy.deepcopy(first), pickle.loads(pickle.dumps(first))):
+        assert [clone.zv(t) for t in times] == forwards
+    rng = np.random.default_rng(0)
+    order = rng.permutation(len(times))
+    assert all(again.zv(times[i]) == forwards[i] for i in order)
+    # the grid is the first step's: a second call changes nothing
+    again.use_step(2e-3)
+    assert again.step == 1e-3 and again.zv(times[5]) == forwards[5]
 
 
 def test_none_is_flat_and_kinds_listed():
