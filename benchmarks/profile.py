@@ -158,7 +158,33 @@ def micro():
     pa._sync()
     out["PneumaticActuator.do_step 1 ms (unit around Actuator.step)"] = _per_call(
         "pa.do_step(0.0, 1e-3)", 2000, pa=pa)
+    out.update(_iso_road())
     return out
+
+
+def _iso_road():
+    """The Road unit on a class C road (2000 waves), stepped at 1 ms: the waves rotated
+    on its step's grid (models.iso8608.SineGrid), against the direct sum of the waves
+    that the unit made before (models.road.Road.zv off any grid)."""
+    import itertools
+
+    from fmus.road import Road
+    from models.road import Road as RoadModel, RoadParams
+
+    road = Road(instance_name="road")
+    road.kind, road.t0 = "iso8608", 0.0
+    road._sync()
+    ticks = itertools.count()
+    direct = RoadModel(RoadParams(kind="iso8608", t0=0.0))
+    grid = RoadModel(RoadParams(kind="iso8608", t0=0.0))
+    grid.use_step(1e-3)
+    return {
+        "Road.do_step 1 ms, ISO 8608 class C (unit, waves rotated)": _per_call(
+            "road.do_step(next(k) * 1e-3, 1e-3)", 2000, road=road, k=ticks),
+        "Road.zv, ISO 8608 class C, on the 1 ms grid (waves rotated)": _per_call(
+            "grid.zv(next(k) * 1e-3)", 2000, grid=grid, k=ticks),
+        "Road.zv, ISO 8608 class C, direct sum of 2000 waves (the unit before)": _per_call(
+            "direct.zv(next(k) * 1e-3)", 500, direct=direct, k=ticks)}
 
 
 def main(argv=None):
