@@ -2,8 +2,22 @@
 __version__ = "0.1.0"
 
 from .errors import CosimError  # noqa: E402
-from .system import System  # noqa: E402
-from .api import CosimWarning, Results, load, save, simulate  # noqa: E402
+
+#: what ``cosim.X`` gives, imported when first used (``import cosim.cli`` stays light:
+#: the command line takes over SIGINT and SIGTERM before the heavy imports)
+_LAZY = {"System": "system", "CosimWarning": "api", "Results": "api", "load": "api",
+         "save": "api", "simulate": "api"}
+
+
+def __getattr__(name):
+    if name in _LAZY:
+        import importlib
+
+        value = getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'cosim' has no attribute {name!r}")
+
 
 
 def study(study, out=None, *, scheduler=None, workers=None, traces=False, fresh=False,

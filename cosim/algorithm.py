@@ -183,15 +183,17 @@ class FixedStepAlgorithm:
             self._finish()
         return self.time
 
-    def advance(self, times, rows):
+    def advance(self, times, rows, deadline=None):
         """Up to ``len(times)`` calls of :meth:`step`, each sampled into ``times[k]`` and
         ``rows[k]`` (:meth:`sample`); return ``(k, error)``.
 
         ``k`` steps were made and sampled; ``error`` is None, or the exception the next
-        step raised, for the caller to raise once it has the ``k`` samples. Whole base
-        steps but the run's last go to the executor in one call (the last, with
-        whatever ends the run, is :meth:`step`'s); the results are those of calling
-        :meth:`step` and :meth:`sample` in turn.
+        step raised (a failure, a signal's KeyboardInterrupt), for the caller to raise
+        once it has the ``k`` samples. Whole base steps but the run's last go to the
+        executor in one call (the last, with whatever ends the run, is :meth:`step`'s);
+        the results are those of calling :meth:`step` and :meth:`sample` in turn.
+        ``deadline`` (``time.monotonic()`` seconds): return after the step that passes
+        it, even if fewer than ``len(times)``.
         """
         k, n, tps = 0, len(times), self.ticks_per_step
         try:
@@ -199,14 +201,17 @@ class FixedStepAlgorithm:
             if not self.done and whole > 0 and self._tick % tps == 0:
                 first = self._tick
                 try:
-                    self._run(self.executor.run_steps, first, times[:whole], rows[:whole])
+                    self._run(self.executor.run_steps, first, times[:whole], rows[:whole],
+                              deadline)
                 finally:
                     k = (self._tick - first) // tps
+                if k < whole:  # the deadline passed
+                    return k, None
             while k < n and not self.done:
                 times[k] = self.step()
                 self.sample(rows[k])
                 k += 1
-        except SimulationError as exc:
+        except BaseException as exc:  # noqa: BLE001 - the caller raises it, after the samples
             return k, exc
         return k, None
 

@@ -88,11 +88,19 @@ def file(name: str, make: Callable[[Path], bool]) -> tuple[Path, bool] | None:
         where = temporary("cosim-")
     path = where / name
     tmp = path.with_name(f"{name}.{os.getpid()}.tmp")
-    if not make(tmp):
+
+    def discard():
         if private:
             shutil.rmtree(where, ignore_errors=True)
         else:
             tmp.unlink(missing_ok=True)
+    try:
+        made = make(tmp)
+    except BaseException:  # a signal while making it: nothing of it stays
+        discard()
+        raise
+    if not made:
+        discard()
         return None
     os.chmod(tmp, 0o755)  # writable by this user only
     os.replace(tmp, path)

@@ -16,6 +16,7 @@ import sys
 import warnings
 from pathlib import Path
 
+from . import interrupts
 from .algorithm import ALGORITHMS
 from .errors import CosimError, SystemDescriptionError, check_writable
 
@@ -109,21 +110,31 @@ def main(argv=None) -> int:
     starts (:func:`~cosim.errors.check_writable`). Any other OSError is a bug and
     keeps its traceback.
     """
-    args = _parser().parse_args(argv)
-    with warnings.catch_warnings():
+    with interrupts.handling(), warnings.catch_warnings():
         warnings.simplefilter("always")
         warnings.showwarning = _show_warning
         try:
+            args = _parser().parse_args(argv)
             return _COMMANDS[args.command](args)
-        except CosimError as exc:
-            return _fail(str(exc).splitlines()[0] if str(exc) else exc.__class__.__name__)
-        except KeyboardInterrupt:
-            return _fail("interrupted")
+        except (CosimError, KeyboardInterrupt) as exc:
+            exc = interrupts.attribute(exc)  # an FMU call a signal cut short: the signal's
+            if isinstance(exc, KeyboardInterrupt):
+                return _interrupted(exc)
+            _fail(str(exc).splitlines()[0] if str(exc) else exc.__class__.__name__)
+            return exc.exit_status
         except BrokenPipeError:
             # the reader went away (`cosim info X | head`): not an error of ours; point
             # stdout at /dev/null so the interpreter's final flush does not complain
             os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
             return 0
+
+
+def _interrupted(exc) -> int:
+    """A run stopped by a signal: one line, and 128 + the signal's number (130 for
+    SIGINT, 143 for SIGTERM), as a shell reports a process the signal ended."""
+    at = "" if exc.time is None else f" at t = {exc.time:.9g} s"
+    print(f"cosim: interrupted by {exc.signal_name}{at}", file=sys.stderr)
+    return exc.exit_status
 
 
 def _show_warning(message, category, filename, lineno, file=None, line=None):

@@ -10,6 +10,9 @@ from pathlib import Path
 class CosimError(Exception):
     """Base of every error a user can cause; its message names the file, component or variable."""
 
+    #: the exit status of the command line for this error
+    exit_status = 2
+
 
 class SystemDescriptionError(CosimError):
     """A malformed or inconsistent system description (SSD/SSP/SSV, or one built in code)."""
@@ -138,4 +141,15 @@ def check_writable(path, directory: bool = False) -> None:
     if not target.is_dir():
         raise OutputError(given, where + os.strerror(errno.ENOTDIR))
     if not os.access(target, os.W_OK | os.X_OK):
-        raise OutputError(given, where + os.strerror(errno.EACCES))
+        raise OutputError(given, where + os.strerror(_why_not_writable(target)))
+
+
+def _why_not_writable(directory: Path) -> int:
+    """EROFS for a directory on a read-only file system (``os.access`` says only that
+    it cannot be written), else EACCES."""
+    try:
+        if os.statvfs(directory).f_flag & os.ST_RDONLY:
+            return errno.EROFS
+    except OSError:
+        pass
+    return errno.EACCES

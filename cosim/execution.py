@@ -8,8 +8,11 @@ observers are told how the run ended before the error goes on to the caller. Wit
 """
 from __future__ import annotations
 
+import time
+
 import numpy as np
 
+from . import interrupts
 from .errors import OutputError, SimulationError
 
 
@@ -29,6 +32,10 @@ class Execution:
     #: communication points per call of the algorithm's advance() (and per block of
     #: samples the observers see at once)
     BLOCK = 256
+    #: wall time after which a block ends early (s): the observers (the CSV) see the
+    #: samples at least this often, and a signal is handled at least this soon after
+    #: the block's last step
+    BLOCK_SECONDS = 0.05
 
     def __init__(self, algorithm, observers=(), meta=None, *, free_slaves=True):
         self.algorithm = algorithm
@@ -37,6 +44,10 @@ class Execution:
         self.free_slaves = free_slaves
 
     def run(self, start: float, stop: float, parameters=None) -> None:
+        """Run and observe; raise what ended the run early. A signal (SIGINT, SIGTERM)
+        raises :class:`~cosim.interrupts.Interrupted`, also when it made an FMU call
+        fail; the samples made before it are observed first, and the clean-up (the
+        observers told, the slaves freed) is not cut short by another signal."""
         alg = self.algorithm
         values = np.empty(len(alg.columns))
         error = None
@@ -51,18 +62,24 @@ class Execution:
             # observers may take a block at once (Observer.observe_block)
             times = np.empty(self.BLOCK)
             rows = np.empty((self.BLOCK, len(values)))
+            clock = time.monotonic
             while not alg.done:
-                k, step_error = alg.advance(times, rows)
+                interrupts.check()  # a signal whose exception an FMU's wrapper swallowed
+                k, step_error = alg.advance(times, rows, clock() + self.BLOCK_SECONDS)
                 if k:
                     self._notify_block(times[:k], rows[:k])
                 if step_error is not None:
                     raise step_error
             alg.terminate()
+            interrupts.check()
         except BaseException as exc:
-            error = exc
-            raise
-        finally:
+            error = interrupts.attribute(exc)
+            if isinstance(error, interrupts.Interrupted) and error.time is None:
+                error.time = alg.time
+        with interrupts.deferred():
             self._close(started, error)
+        if error is not None:
+            raise error
 
     def _notify(self, t, values):
         for obs in self.observers:

@@ -25,6 +25,7 @@ p)·δ`` and is ``p·δ`` long (``p`` the component's period).
 from __future__ import annotations
 
 import ctypes
+import time
 
 import numpy as np
 
@@ -57,11 +58,14 @@ class Executor:
         """Run micro-ticks ``first .. last - 1``: each one's steps, then its calls."""
         raise NotImplementedError
 
-    def run_steps(self, first: int, times: np.ndarray, rows: np.ndarray) -> None:
+    def run_steps(self, first: int, times: np.ndarray, rows: np.ndarray,
+                  deadline: float | None = None) -> None:
         """Run ``len(times)`` whole base steps from micro-tick ``first`` (a base-step
         boundary), each sampled: ``times[k]`` its end, ``rows[k]`` the recorded
-        values then (``y[plan.record_idx]``). On a failure the samples of the steps
-        made, ``(tick - first) // ticks_per_step`` of them, are in place."""
+        values then (``y[plan.record_idx]``); fewer if ``time.monotonic()`` passes
+        ``deadline``, checked after each step. The samples of the steps made,
+        ``(tick - first) // ticks_per_step`` of them, are in place, also after a
+        failure."""
         raise NotImplementedError
 
 
@@ -119,14 +123,22 @@ class PythonExecutor(Executor):
                     y[dst] = values
         self.tick = max(first, last)
 
-    def run_steps(self, first: int, times: np.ndarray, rows: np.ndarray) -> None:
+    def run_steps(self, first: int, times: np.ndarray, rows: np.ndarray,
+                  deadline: float | None = None) -> None:
         per_step, y, rec = self.plan.ticks_per_step, self.plan.y, self.plan.record_idx
-        tick = first
-        for k in range(len(times)):
-            self.run_ticks(tick, tick + per_step)
-            tick += per_step
-            times[k] = self.time
-            y.take(rec, out=rows[k])
+        done, clock = first, time.monotonic
+        try:
+            for k in range(len(times)):
+                self.run_ticks(done, done + per_step)
+                times[k] = self.time
+                y.take(rec, out=rows[k])
+                done += per_step
+                if deadline is not None and clock() >= deadline:
+                    break
+        except BaseException:
+            # stepped but not sampled (a signal in between): not a step made
+            self.tick = min(self.tick, done + per_step - 1)
+            raise
 
     # -- the plan as flat tuples -----------------------------------------------------
     def _program(self, calls):

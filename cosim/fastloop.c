@@ -168,12 +168,15 @@ int pneusim_run_ticks(const Phase *phases, long long cycle, double *y, long long
 /* Run n_steps whole base steps of per_step micro-ticks from *tick (a base-step
  * boundary), sampling after each: times[k] = the communication point, row k of rows
  * (n_rec values) = y[rec[j]], as the algorithm's sample() would. *done = steps completed
- * (their samples are valid also when a call of the next one failed). Returns as
+ * (their samples are valid also when a call of the next one failed). deadline > 0: stop
+ * after the step that ends past it (CLOCK_MONOTONIC seconds, Python's time.monotonic),
+ * so that the host gets control back soon enough (its signals, its file). Returns as
  * pneusim_run_ticks. */
 int pneusim_run_steps(const Phase *phases, long long cycle, double *y, long long *tick,
                       long long per_step, long long n_steps, double t0, double delta,
                       double *time, Failure *failure, Timer *timer, const intptr_t *rec,
-                      size_t n_rec, double *times, double *rows, long long *done)
+                      size_t n_rec, double *times, double *rows, long long *done,
+                      double deadline)
 {
     for (long long k = 0; k < n_steps; k++) {
         long long end = (*tick / per_step + 1) * per_step;
@@ -186,6 +189,10 @@ int pneusim_run_steps(const Phase *phases, long long cycle, double *y, long long
         double *row = rows + (size_t)k * n_rec;
         for (size_t j = 0; j < n_rec; j++)
             row[j] = y[rec[j]];
+        if (deadline > 0.0 && now() >= deadline) {
+            *done = k + 1;
+            return 0;
+        }
     }
     *done = n_steps;
     return 0;

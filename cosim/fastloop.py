@@ -94,23 +94,11 @@ def library():
     if _tried:
         return _lib
     _tried = True
-    if os.environ.get("COSIM_FASTLOOP", "1") == "0" or not sys.platform.startswith("linux"):
+    if os.environ.get("COSIM_FASTLOOP", "1") == "0":
         return None
-    source = SOURCE.read_bytes()
-    key = hashlib.sha256(source + " ".join(CFLAGS).encode()
-                         + sys.implementation.cache_tag.encode()
-                         + os.uname().machine.encode()).hexdigest()[:16]
-    made = cache.file(f"fastloop-{key}.so", _compile)
-    if made is None:
+    lib = compiled(SOURCE, ctypes.PyDLL)  # PyDLL: the GIL stays held (PythonFMU takes it)
+    if lib is None:
         return None
-    so, private = made
-    try:
-        lib = ctypes.PyDLL(str(so))  # PyDLL: the GIL stays held (PythonFMU takes it anyway)
-    except OSError:
-        return None
-    finally:
-        if private:  # a directory of this process alone: the library is mapped, not needed
-            shutil.rmtree(so.parent, ignore_errors=True)
     # no argtypes: CExecutor passes ctypes objects made once (a conversion of ten
     # arguments per base step would cost more than the call)
     lib.pneusim_run_ticks.restype = ctypes.c_int
@@ -123,6 +111,31 @@ def library():
         return None
     _lib = lib
     return _lib
+
+
+def compiled(source: Path, dll=ctypes.CDLL):
+    """The master's C ``source`` compiled and loaded (``dll``: ctypes.CDLL or PyDLL);
+    None where it cannot be (no compiler, not Linux). Built once per machine into
+    the cache, named by the hash of the source, flags and ABI; loaded from there only
+    if it and its directory are this user's alone, else compiled into a private
+    temporary directory, removed once the library is mapped."""
+    if not sys.platform.startswith("linux"):
+        return None
+    text = source.read_bytes()
+    key = hashlib.sha256(text + " ".join(CFLAGS).encode()
+                         + sys.implementation.cache_tag.encode()
+                         + os.uname().machine.encode()).hexdigest()[:16]
+    made = cache.file(f"{source.stem}-{key}.so", lambda so: _compile(so, source))
+    if made is None:
+        return None
+    so, private = made
+    try:
+        return dll(str(so))
+    except OSError:
+        return None
+    finally:
+        if private:  # a directory of this process alone: the library is mapped, not needed
+            shutil.rmtree(so.parent, ignore_errors=True)
 
 
 def layout_mismatch(lib, mirrors=None) -> str | None:
@@ -153,13 +166,20 @@ def layout_mismatch(lib, mirrors=None) -> str | None:
     return None
 
 
-def _compile(so: Path) -> bool:
-    """Compile the loop into ``so``; False if it cannot be compiled."""
+def _compile(so: Path, source: Path = SOURCE) -> bool:
+    """Compile ``source`` into ``so``; False if it cannot be compiled. Interrupted (a
+    signal), gcc is terminated, not killed: it removes its temporary files then."""
     cc = shutil.which(os.environ.get("CC", "gcc"))
     if cc is None:
         return False
-    proc = subprocess.run([cc, *CFLAGS, "-o", str(so), str(SOURCE)],
-                          capture_output=True, text=True)
+    proc = subprocess.Popen([cc, *CFLAGS, "-o", str(so), str(source)],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        proc.wait()
+    except BaseException:
+        proc.terminate()
+        proc.wait()
+        raise
     return proc.returncode == 0
 
 
@@ -234,17 +254,22 @@ class CExecutor(PythonExecutor):
                       failure_ref, timer)
         self._returned(rc)
 
-    def run_steps(self, first, times, rows):
+    def run_steps(self, first, times, rows, deadline=None):
         phases, cyc, y, tick_ref, t0_, delta_, time_ref, failure_ref, timer = \
             self._constants()
         plan, done = self.plan, ctypes.c_longlong(0)
         rec = plan.record_idx
         self._tick.value = first
-        rc = self._steps_fn(phases, cyc, y, tick_ref, ctypes.c_longlong(plan.ticks_per_step),
-                            ctypes.c_longlong(len(times)), t0_, delta_, time_ref,
-                            failure_ref, timer, ctypes.c_void_p(rec.ctypes.data),
-                            ctypes.c_size_t(len(rec)), ctypes.c_void_p(times.ctypes.data),
-                            ctypes.c_void_p(rows.ctypes.data), ctypes.byref(done))
+        try:
+            rc = self._steps_fn(phases, cyc, y, tick_ref,
+                                ctypes.c_longlong(plan.ticks_per_step),
+                                ctypes.c_longlong(len(times)), t0_, delta_, time_ref,
+                                failure_ref, timer, ctypes.c_void_p(rec.ctypes.data),
+                                ctypes.c_size_t(len(rec)), ctypes.c_void_p(times.ctypes.data),
+                                ctypes.c_void_p(rows.ctypes.data), ctypes.byref(done),
+                                ctypes.c_double(0.0 if deadline is None else deadline))
+        finally:  # the steps made, also if an exception comes up as the call returns
+            self.tick = self._tick.value
         self._returned(rc)
 
     def _returned(self, rc):

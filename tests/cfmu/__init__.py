@@ -218,6 +218,14 @@ FMUS = {
         Var("count", OUT, "Integer"), Var("mode", OUT, "Enumeration", declared="Mode"),
         Var("length", OUT, "Integer", depends=("u_text",)),
         Var("y", OUT, depends=("u_int", "u_mode"))])),
+    # a third-party FMU at its worst, from the step at t_fault on (faulty.c): fault 1
+    # segfaults, 2 aborts, 3 hangs, 4 exits, 5 returns an error with a printf-formatted
+    # reason, 6 floods the logger with one message of flood_bytes, 7 logs at every step
+    "Faulty": ("faulty.c", dict(variables=[
+        Var("fault", P, "Integer", start=0), Var("t_fault", P, start=0.0),
+        Var("step_sleep", P, start=0.0), Var("flood_bytes", P, "Integer", start=16777216),
+        Var("u", IN, start=0.0),
+        Var("y", OUT), Var("echo", OUT, depends=("u",)), Var("n", OUT, "Integer")])),
     # an output that turns non-finite at t_bad: kind 0 NaN, 1 +inf, 2 -inf
     "NanAt": ("nan_at.c", dict(variables=[
         Var("t_bad", P, start=0.5), Var("kind", P, "Integer", start=0),

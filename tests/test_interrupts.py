@@ -1,0 +1,140 @@
+"""cosim/interrupts.py: SIGINT and SIGTERM stop a run as interrupted, wherever it is.
+
+The signals are sent to ``cosim run`` processes at random times (seeded): in start-up
+(loading, extracting, instantiating), in the C loop over our PythonFMU units (where the
+signal comes up inside a unit's Python and the shim hands it back), in the Python loop
+(``COSIM_FASTLOOP=0``), and inside a C FMU's step that takes 50 ms to return. Every run
+must end interrupted: exit 130 or 143, one line naming the signal, the rows so far
+whole on disk and counted by a sidecar that says ``interrupted`` and names the signal,
+no temporary directory left, never an error blamed on an FMU.
+"""
+from __future__ import annotations
+
+import os
+import random
+import signal
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tests import faulty
+from tests.fresh import ROOT
+
+QUARTER_CAR = ROOT / "examples" / "quarter_car_pneumatic.ssd"
+
+
+@pytest.fixture(scope="module")
+def slow_c(tmp_path_factory):
+    """A C FMU whose every step takes 50 ms (the signal arrives inside its step)."""
+    d = tmp_path_factory.mktemp("interrupts")
+    return faulty.system(d / "slow.ssd", faulty.fmus(d / "fmus"), stop=60.0, step_sleep=0.05)
+
+
+def _handles_sigterm(pid: int) -> bool:
+    """The process has put its SIGTERM handler in place (/proc: SigCgt), i.e. cosim's
+    main() runs: before that, the interpreter itself is starting."""
+    try:
+        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+            if line.startswith("SigCgt:"):
+                return bool(int(line.split()[1], 16) >> (signal.SIGTERM - 1) & 1)
+    except OSError:
+        return False
+    return False
+
+
+def _start(kind, slow_c, out: Path, tmp: Path):
+    env = {"TMPDIR": str(tmp), "COSIM_CACHE": str(out.parent / "cache")}
+    if kind == "python loop":
+        env["COSIM_FASTLOOP"] = "0"
+    system = slow_c if kind == "C FMU step" else QUARTER_CAR
+    return faulty.cosim_run(system, "--stop", 60, "--out", out, env_extra=env)
+
+
+def _check(kind, sig, proc, signalled_at, out: Path, tmp: Path):
+    code, _, err = faulty.finished(proc)
+    took = time.monotonic() - signalled_at
+    where = f"{kind}, {sig.name} {took:.2f} s before the end"
+    assert code == 128 + sig, f"{where}: exit {code}\n{err}"
+    assert "Traceback" not in err and "error" not in err, f"{where}:\n{err}"
+    assert err.strip().splitlines()[-1].startswith(f"cosim: interrupted by {sig.name}"), err
+    assert took < 10.0, f"{where}: the run took {took:.1f} s to stop"
+    assert list(tmp.iterdir()) == [], f"{where}: left {list(tmp.iterdir())}"
+    if not out.with_suffix(".json").exists():  # stopped before the run began: nothing written
+        assert not out.exists(), where
+        return "start-up"
+    side = faulty.sidecar(out)
+    assert (side["status"], side["signal"]) == ("interrupted", sig.name), where
+    rows = faulty.rows(out)
+    assert side["rows"] == len(rows), where
+    if rows:
+        t = np.array([r[0] for r in rows])
+        assert side["last_time"] == t[-1] and np.all(np.diff(t) > 0), where
+    return "run"
+
+
+def test_twenty_runs_signalled_at_random_times_all_end_interrupted(slow_c, tmp_path):
+    rng = random.Random(13)
+    kinds = ["C loop", "python loop", "C FMU step", "C loop"]
+    runs = []
+    for i in range(20):
+        sig = (signal.SIGINT, signal.SIGTERM)[i % 2]
+        runs.append((kinds[i % len(kinds)], sig, rng.uniform(0.0, 2.5), i))
+    seen = {"start-up": 0, "run": 0}
+    for batch in range(0, len(runs), 4):  # four at a time: two cores
+        started = []
+        for kind, sig, delay, i in runs[batch:batch + 4]:
+            tmp = tmp_path / f"tmp{i}"
+            tmp.mkdir()
+            out = tmp_path / f"run{i}" / "r.csv"
+            proc = _start(kind, slow_c, out, tmp)
+            started.append((kind, sig, delay, proc, out, tmp))
+        for kind, sig, delay, proc, out, tmp in started:
+            assert faulty.wait_for(lambda: _handles_sigterm(proc.pid) or proc.poll() is not None)
+            time.sleep(delay)
+            assert proc.poll() is None, f"{kind}: the run ended before the signal"
+            os.kill(proc.pid, sig)
+            seen[_check(kind, sig, proc, time.monotonic(), out, tmp)] += 1
+    assert seen["start-up"] and seen["run"], seen  # both places were hit
+
+
+def test_a_signal_swallowed_by_an_fmu_still_stops_the_run(tmp_path):
+    """A signal whose exception an FMU's own code took (as PythonFMU's wrapper does
+    with any exception) stops the run at the next block of steps."""
+    from cosim import interrupts
+
+    with interrupts.handling():
+        try:
+            signal.raise_signal(signal.SIGTERM)
+        except interrupts.Interrupted:
+            pass  # swallowed, as an FMU would
+        with pytest.raises(interrupts.Interrupted) as info:
+            interrupts.check()
+    assert info.value.signal_name == "SIGTERM" and info.value.exit_status == 143
+
+
+def test_a_signal_in_the_clean_up_is_raised_after_it(tmp_path):
+    from cosim import interrupts
+
+    done = []
+    with interrupts.handling():
+        with pytest.raises(interrupts.Interrupted):
+            with interrupts.deferred():
+                signal.raise_signal(signal.SIGINT)   # noted, not raised here
+                done.append("clean-up finished")
+    assert done == ["clean-up finished"]
+
+
+def test_an_fmu_error_after_a_signal_is_the_signals():
+    from cosim import interrupts
+    from cosim.errors import SimulationError
+
+    with interrupts.handling():
+        try:
+            signal.raise_signal(signal.SIGINT)
+        except interrupts.Interrupted:
+            pass
+        blamed = interrupts.attribute(SimulationError("component 'car': fmi2DoStep returned fatal"))
+    assert isinstance(blamed, interrupts.Interrupted) and blamed.signal_name == "SIGINT"
+    assert interrupts.attribute(SimulationError("x")).args == ("x",)  # none received now
