@@ -15,12 +15,13 @@ import math
 import re
 import shutil
 from abc import abstractmethod
-from collections import deque
 from typing import Callable, Mapping, NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 
+from . import native
 from .errors import FmuLoadError, SimulationError
+from .messages import MessageLog
 
 #: FMI 2.0 status codes (fmi2Functions.h)
 OK, WARNING, DISCARD, ERROR, FATAL, PENDING = range(6)
@@ -260,9 +261,13 @@ class FmpySlave(Slave):
         The FMU's model description.
     unzip_dir : str or None
         Where the FMU is extracted; extracted here (and removed by :meth:`free`) if None.
+    log : cosim.messages.MessageLog, optional
+        Where the FMU's messages go (formatted in C by :mod:`cosim.native`, cut at
+        4 KiB, repeats counted); a log of its own if None. The newest warning or worse
+        is the reason an error of this slave gives.
     """
 
-    def __init__(self, name: str, md, unzip_dir: str | None = None):
+    def __init__(self, name: str, md, unzip_dir: str | None = None, log=None):
         import fmpy
         from fmpy.fmi2 import FMU2Slave
 
@@ -290,22 +295,36 @@ class FmpySlave(Slave):
         self._instantiated = False
         self._freed = False
         self._fatal = False
-        self._messages = deque(maxlen=4)  # the FMU's last warnings/errors, for our errors
+        #: the FMU's messages (the last of them is the reason our errors give)
+        self.log = MessageLog() if log is None else log
+        self._release_logger = None
         self._callbacks = self._make_callbacks()
 
     def _make_callbacks(self):
-        """Callbacks whose logger keeps the FMU's own reason for a failure."""
+        """Callbacks whose logger formats the FMU's messages (in C, where it can) into
+        :attr:`log`."""
         from fmpy.fmi2 import defaultCallbacks, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 
-        def logger(_env, _instance, status, _category, message):
-            if status >= WARNING and message:
-                self._messages.append(message.decode("utf-8", "replace").strip())
+        def log(status, category, text, length=None):
+            self.log.add(self.name, status, category, text, length)
 
         cb = fmi2CallbackFunctions()
-        cb.logger = fmi2CallbackLoggerTYPE(logger)
+        native_logger = native.logger(log, native.passes_text_as_format(self._dir))
+        if native_logger is not None:
+            cb.logger, cb.componentEnvironment, self._release_logger = native_logger
+        else:  # fmpy's ctypes logger: the printf format only, without its arguments
+            def logger(_env, _instance, status, category, message):
+                log(status, (category or b"").decode("utf-8", "replace"),
+                    (message or b"").decode("utf-8", "replace"))
+            cb.logger = fmi2CallbackLoggerTYPE(logger)
         cb.allocateMemory = defaultCallbacks.allocateMemory
         cb.freeMemory = defaultCallbacks.freeMemory
         return cb
+
+    def _reason(self) -> str:
+        """``: REASON`` from the FMU's newest warning or error, or ``""``."""
+        last = self.log.last(self.name, WARNING)
+        return f": {_reason(last, self.name)}" if last else ""
 
     @property
     def time(self) -> float | None:
@@ -321,9 +340,9 @@ class FmpySlave(Slave):
             self._fatal = self._fatal or status == FATAL
             t = self.time if t is None else t
             at = "" if t is None else f" at t = {t:.9g} s"
-            reason = f": {_reason(self._messages[-1], self.name)}" if self._messages else ""
             raise SimulationError(f"component {self.name!r}: {what} returned "
-                                  f"{_STATUS[status] if status < 6 else status}{at}{reason}")
+                                  f"{_STATUS[status] if status < 6 else status}{at}"
+                                  f"{self._reason()}")
 
     def _check_step(self, status: int, t: float, h: float) -> None:
         self._check(status, f"fmi2DoStep(h = {h:.9g} s)", t)
@@ -347,9 +366,8 @@ class FmpySlave(Slave):
         try:
             self._fmu.instantiate(callbacks=self._callbacks, loggingOn=True)
         except Exception as exc:
-            reason = f": {_reason(self._messages[-1], self.name)}" if self._messages else ""
             raise SimulationError(f"component {self.name!r}: fmi2Instantiate failed "
-                                  f"({exc}){reason}") from None
+                                  f"({exc}){self._reason()}") from None
         self._c = ctypes.c_void_p(self._fmu.component)
         self._instantiated = True
         self._raw = RawCalls(self._c, self._do_step, self._get, self._set, self._time,
@@ -368,7 +386,7 @@ class FmpySlave(Slave):
     def reset(self) -> None:
         self._call("fmi2Reset", self._fmu.reset)
         self._time.value = math.nan
-        self._messages.clear()
+        self.log.clear(self.name)
 
     def terminate(self) -> None:
         if not self._fatal:
@@ -384,6 +402,8 @@ class FmpySlave(Slave):
                 self._fmu.fmi2FreeInstance(self._c)
             self._fmu.freeLibrary()
         finally:
+            if self._release_logger is not None:
+                self._release_logger()
             self._cleanup_dir()
 
     def _cleanup_dir(self) -> None:
