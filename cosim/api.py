@@ -17,15 +17,15 @@ import sys
 import tempfile
 import shutil
 import warnings
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from . import __version__
+from . import __version__, interrupts, native
 from .algorithm import FixedStepAlgorithm
 from .errors import CosimError, SystemDescriptionError, UsageError
 from .execution import Execution
+from .messages import MessageLog
 from .observers import CsvRecorder, MemoryRecorder, ProgressBar
 from .system import BindingSource, System, split_name
 
@@ -34,23 +34,48 @@ class CosimWarning(UserWarning):
     """A questionable but runnable system (an unconnected input, an unknown parameter)."""
 
 
-@dataclass
 class Results:
-    """The samples of a run: ``data`` has fields ``time`` and ``component.variable``."""
+    """The samples of a run: ``data`` has fields ``time`` and ``component.variable``.
 
-    data: np.ndarray
-    units: dict[str, str]
-    meta: dict = field(default_factory=dict)
+    A run written to a CSV (``out=``) keeps no copy of its samples in memory (unless
+    ``memory=True``): ``data`` reads them back from that file the first time it is
+    used. :attr:`samples` and :attr:`last_time` never need to read it.
+    """
+
+    def __init__(self, data: np.ndarray | None, units: dict[str, str], meta: dict | None = None,
+                 *, csv: Path | None = None, columns=(), samples: int | None = None,
+                 last_time: float | None = None):
+        self._data, self.units, self.meta = data, units, dict(meta or {})
+        self._csv, self._columns = csv, ("time", *columns)
+        self._samples = samples if data is None else len(data)
+        self._last = last_time if data is None or not len(data) else float(data["time"][-1])
+
+    @property
+    def data(self) -> np.ndarray:
+        if self._data is None:
+            from .observers import read_samples
+
+            self._data = read_samples(self._csv, self._columns)
+        return self._data
+
+    @property
+    def samples(self) -> int:
+        """How many samples (rows) the run made."""
+        return self._samples
+
+    @property
+    def last_time(self) -> float | None:
+        """The time of the last sample, s."""
+        return self._last
 
     def __getitem__(self, name: str) -> np.ndarray:
-        try:
-            return self.data[name]
-        except (KeyError, ValueError):
-            raise KeyError(f"{name!r} was not recorded; recorded: {', '.join(self.data.dtype.names)}") from None
+        if name not in self.columns:
+            raise KeyError(f"{name!r} was not recorded; recorded: {', '.join(self.columns)}")
+        return self.data[name]
 
     @property
     def columns(self) -> tuple[str, ...]:
-        return self.data.dtype.names
+        return self._columns if self._data is None else self._data.dtype.names
 
 
 def load(path: str | Path, parameter_sets=()) -> System:
@@ -82,7 +107,7 @@ def save(system: System | str | Path, path: str | Path) -> Path:
 
 def simulate(system_or_path, stop=None, step=None, params=None, record=None,
              algorithm="gauss-seidel", out=None, progress=False, *, start=None,
-             observers=(), rtol=1e-10, atol=1e-12, max_iter=100) -> Results:
+             observers=(), rtol=1e-10, atol=1e-12, max_iter=100, memory=None) -> Results:
     """Run a system with the fixed-step master and return its results.
 
     Parameters
@@ -99,25 +124,51 @@ def simulate(system_or_path, stop=None, step=None, params=None, record=None,
         ``component.variable`` names to record (a str: one name); default every output.
     algorithm : {"gauss-seidel", "jacobi"}
     out : str or Path, optional
-        A CSV file written as the run goes, with a JSON sidecar of units and provenance.
+        A CSV file written as the run goes, with a JSON sidecar of units and provenance,
+        locked for this run (another run into it is refused, naming its pid).
     progress : bool
         A progress bar on stderr, shown only when stderr is a terminal.
-    """
-    from .resolve import resolve, variable_step_needs
+    memory : bool, optional
+        Keep every sample in memory as the run goes. Default: only when there is no
+        ``out``; with one, the results read the samples back from it when asked for,
+        so that a long run's memory does not grow with its length.
 
-    if isinstance(system_or_path, System):
-        system = system_or_path
-    elif isinstance(system_or_path, (str, Path)):
-        system = load(system_or_path)
-    else:
+    Called from the main thread, a SIGINT or SIGTERM stops the run as
+    :class:`cosim.interrupts.Interrupted` (a KeyboardInterrupt), the CSV and the
+    sidecar (``status`` ``interrupted``) kept as far as the run got.
+    """
+    if not isinstance(system_or_path, (System, str, Path)):
         raise UsageError(f"simulate: expected a cosim.System or the path of an .ssd/.ssp, "
                          f"not {type(system_or_path).__name__}")
+    log = MessageLog()
+    csv = None if out is None else CsvRecorder(out, messages=log)
+    with interrupts.handling():
+        if csv is not None:
+            csv.check()  # the CSV and its sidecar: before the run, not after it
+            csv.claim()
+        try:
+            return _simulate(system_or_path, stop, step, params, record, algorithm, csv,
+                             progress, start, observers, (rtol, atol, max_iter),
+                             out is None if memory is None else memory, log)
+        except BaseException as exc:
+            error = interrupts.attribute(exc)  # start-up cut short by a signal: the signal's
+            if error is exc:
+                raise
+            raise error from None
+        finally:
+            if csv is not None:
+                csv.release()
+
+
+def _simulate(system_or_path, stop, step, params, record, algorithm, csv, progress, start,
+              observers, tolerances, keep, log) -> Results:
+    from .resolve import resolve, variable_step_needs
+
+    system = (system_or_path if isinstance(system_or_path, System)
+              else load(system_or_path))
     params = _param_dict(params)
     if isinstance(record, str):
         record = [record]
-    csv = None if out is None else CsvRecorder(out)
-    if csv is not None:
-        csv.check()  # the CSV and its sidecar: before the run, not after it
     identity = _identity(system_or_path, system)  # as given, before overrides and units
     system = copy.deepcopy(system)  # overrides must not leak into the caller's system
     resolve(system, algorithm).raise_if_errors()  # missing FMUs etc. first
@@ -127,24 +178,29 @@ def simulate(system_or_path, stop=None, step=None, params=None, record=None,
     report.raise_if_errors()
     models = report.models
     for w in report.warnings + variable_step_needs(system, models, start, stop, step):
-        warnings.warn(w, CosimWarning, stacklevel=2)
+        warnings.warn(w, CosimWarning, stacklevel=3)
     parameters = {name: dict(comp.parameters) for name, comp in system.components.items()}
     recorded = _record_list(record, models)
     overrides = {name: system.components[c].parameters[v]
                  for name, (c, v) in ((n, split_name(n)) for n in params)}
     meta = _provenance(system, identity, models, start, stop, step, algorithm, parameters,
                        overrides)
-    memory = MemoryRecorder()
-    extra = [csv] if csv is not None else []
+    memory = MemoryRecorder() if keep else None
+    mine = [o for o in (memory, csv) if o is not None]
     if progress:
-        extra.append(ProgressBar(stop, start))
-    with _Slaves(system, models) as slaves:
+        mine.append(ProgressBar(stop, start))
+    rtol, atol, max_iter = tolerances
+    with _Slaves(system, models, log) as slaves:
         alg = FixedStepAlgorithm(slaves, models, report.connections, step,
                                  rates={n: c.rate for n, c in system.components.items()},
                                  algorithm=algorithm, record=recorded,
                                  rtol=rtol, atol=atol, max_iter=max_iter)
-        Execution(alg, [memory, *extra, *observers], meta).run(start, stop, parameters)
-    return Results(memory.data, {"time": "s", **memory.units}, meta)
+        Execution(alg, [*mine, *observers], meta).run(start, stop, parameters)
+    units = {"time": "s", **alg.units}
+    if memory is not None:
+        return Results(memory.data, units, meta)
+    return Results(None, units, meta, csv=csv.path, columns=alg.columns, samples=csv.rows,
+                   last_time=csv.last_time)
 
 
 class Simulator:
@@ -425,24 +481,34 @@ def _needed_here(name: str) -> bool:
 
 
 class _Slaves:
-    """Create one FmpySlave per component (each FMU file extracted once); free on exit."""
+    """Create one FmpySlave per component (each FMU file extracted once), its messages
+    into ``log``, a fatal signal in its code named (:func:`cosim.native.guard`); free
+    on exit."""
 
-    def __init__(self, system, models):
-        self.system, self.models = system, models
+    def __init__(self, system, models, log=None):
+        self.system, self.models, self.log = system, models, log
 
     def __enter__(self):
         import fmpy
 
         from .slave import FmpySlave
 
-        self.dirs, self.slaves = {}, {}
+        self.dirs, self.slaves, self._guard = {}, {}, None
         try:
             for name in self.system.components:
                 md = self.models[name]
                 if md.path not in self.dirs:
-                    self.dirs[md.path] = fmpy.extract(str(md.path), tempfile.mkdtemp(prefix="cosim_"),
-                                                      include=_needed_here)
-                slave = FmpySlave(name, md, self.dirs[md.path])
+                    with interrupts.deferred():  # made and noted, to be removed, at once
+                        self.dirs[md.path] = tempfile.mkdtemp(prefix="cosim_")
+                    fmpy.extract(str(md.path), self.dirs[md.path], include=_needed_here)
+            users = {}
+            for name in self.system.components:
+                users.setdefault(self.dirs[self.models[name].path], []).append(name)
+            self._guard = native.guard(users)
+            self._guard.__enter__()
+            for name in self.system.components:
+                md = self.models[name]
+                slave = FmpySlave(name, md, self.dirs[md.path], self.log)
                 self.slaves[name] = slave
                 slave.instantiate()
         except BaseException:
@@ -451,13 +517,16 @@ class _Slaves:
         return self.slaves
 
     def __exit__(self, *exc):
-        for slave in self.slaves.values():
-            try:
-                slave.free()
-            except Exception:  # noqa: S110 - freeing the rest matters more
-                pass
-        for d in self.dirs.values():
-            shutil.rmtree(d, ignore_errors=True)
+        with interrupts.deferred():  # every FMU freed, every directory removed
+            for slave in self.slaves.values():
+                try:
+                    slave.free()
+                except Exception:  # noqa: S110 - freeing the rest matters more
+                    pass
+            if self._guard is not None:
+                self._guard.__exit__(None, None, None)
+            for d in self.dirs.values():
+                shutil.rmtree(d, ignore_errors=True)
         return False
 
 

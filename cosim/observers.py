@@ -10,9 +10,15 @@ one sample at a time; an observer that can take a block at once overrides it.
 """
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import json
+import math
+import os
+import stat
+import struct
 import sys
-import time as _time
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -40,24 +46,44 @@ class Observer:
 class CsvRecorder(Observer):
     """Write ``time`` and one column per variable AS THE RUN GOES, plus a JSON sidecar.
 
-    Rows are flushed at least every ``flush_interval`` seconds of wall time and at the
-    end, also when the run fails, so a failed run keeps what it computed. Values are
-    written as ``repr`` (exact), a negative zero as ``0.0``. The sidecar
-    ``<file>.json`` holds each column's unit and the run's provenance (``meta``); after
-    the run it also says whether the run completed and, if not, why.
+    One writer per result: :meth:`claim` takes an exclusive lock on the CSV (a POSIX
+    record lock, which the system drops when the process ends, however it ends) before
+    the run, and a second run into the same file refuses with
+    :class:`~cosim.errors.OutputError` naming the holder's pid. The lock covers the
+    sidecar too: only the CSV's holder writes it. The file's old contents stay until
+    the run's first row is due.
+
+    Values are written as ``repr`` (exact), a negative zero as ``0.0``. Each block of
+    samples the execution hands over goes to the file in one ``write``, unbuffered, so
+    what was observed is on disk (in the system's cache) even if the process dies the
+    next instant; the execution hands a block over at least every
+    :attr:`cosim.execution.Execution.BLOCK_SECONDS` of wall time. A write that a signal
+    cuts short is completed by :meth:`finish`: no row is ever half written.
+
+    The sidecar ``<file>.json`` holds each column's unit and the run's provenance
+    (``meta``) and says how the run ended: ``status`` ``running``, then ``completed``,
+    ``failed`` (with ``error``) or ``interrupted`` (with ``signal``), with the number of
+    ``rows`` written and the ``last_time``. It is written atomically (a temporary file
+    renamed over it) and is valid JSON on every path: a non-finite number is null.
 
     A file that cannot be written (either of the two, or a parent directory; a full
     disk) raises :class:`~cosim.errors.OutputError` naming it.
     """
 
-    def __init__(self, path: str | Path, flush_interval: float = 0.5):
+    def __init__(self, path: str | Path, messages=None):
         self.path = Path(path)
         self.sidecar = sidecar_of(self.path)
         if self.sidecar == self.path:
             raise OutputError(path, "the CSV file would be its own JSON sidecar; "
                                     "give it another suffix (.csv)")
-        self.flush_interval = flush_interval
-        self._file = None
+        #: the run's FMU messages (:class:`cosim.messages.MessageLog`), for the sidecar
+        self.messages = messages
+        self._fd = None
+        self._created = False
+        self._buffer, self._base = b"", 0   # the bytes of the last write, its offset
+        self._pending = (0, None)            # its rows and their last time
+        self._offset, self._regular, self._key = 0, True, None
+        self.rows, self.last_time = 0, None
 
     def check(self) -> None:
         """Raise the :class:`~cosim.errors.OutputError` that writing the CSV or its
@@ -65,51 +91,217 @@ class CsvRecorder(Observer):
         check_writable(self.path)
         check_writable(self.sidecar)
 
-    def start(self, columns, units, meta):
+    # -- the lock ----------------------------------------------------------------
+    def claim(self) -> None:
+        """Take the result for this run: open the CSV (made if missing, its contents
+        kept) and lock it. Raises OutputError if another run holds it."""
+        if self._fd is not None:
+            return
         with writing(self.path):
             self.path.parent.mkdir(parents=True, exist_ok=True)
-            self._file = open(self.path, "w", encoding="utf-8", newline="")
-            self._file.write(",".join(["time", *columns]) + "\n")
-            self._file.flush()
-        self._last_flush = _time.monotonic()
+            self._created = not self.path.exists()
+            fd = os.open(self.path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o666)
+        key, self._regular = _key(fd), stat.S_ISREG(os.fstat(fd).st_mode)
+        if not self._regular:  # a device or a pipe (/dev/stdout): nothing to lock
+            self._fd, self._key = fd, None
+            return
+        with _claimed_lock:
+            mine = key in _claimed
+            if not mine:
+                try:
+                    fcntl.lockf(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                except OSError:
+                    mine = True
+            if mine:
+                holder = os.getpid() if key in _claimed else _lock_holder(fd)
+                os.close(fd)
+                who = f"another run (pid {holder})" if holder else "another run"
+                raise OutputError(self.path, f"{who} is writing it")
+            _claimed.add(key)
+        self._fd, self._key = fd, key
+
+    def release(self) -> None:
+        """Give the result up (closing the CSV drops the lock); a CSV this run made
+        and never wrote a row to is removed, so a run that did not start leaves
+        nothing behind. Safe to call twice."""
+        fd, self._fd = self._fd, None
+        if fd is None:
+            return
+        try:
+            if self._created and self.rows == 0 and self._base == 0 and not self._buffer:
+                self.path.unlink(missing_ok=True)
+        finally:
+            if self._key is not None:
+                with _claimed_lock:
+                    _claimed.discard(self._key)
+            os.close(fd)
+
+    # -- the run -----------------------------------------------------------------
+    def start(self, columns, units, meta):
+        self.claim()
+        if self._regular:
+            with writing(self.path):
+                os.ftruncate(self._fd, 0)
+        self._base, self._buffer, self._offset = 0, b"", 0
+        self.rows, self.last_time = 0, None
+        self._write(",".join(["time", *columns]) + "\n")
+        self._created = False  # written to: it stays, whatever happens now
         self._meta = {"columns": {"time": "s", **{c: units.get(c, "") for c in columns}},
                       **meta}
-        try:
-            self._write_sidecar(status="running")
-        except BaseException:
-            self._close()
-            raise
+        self._write_sidecar(status="running", pid=os.getpid())
 
+    # + 0.0 makes a -0.0 (an FMU's -(0.0 * k), say) the 0.0 it means
     def observe(self, t, values):
+        self._write(repr(float(t) + 0.0) + "," + ",".join(map(repr, (values + 0.0).tolist()))
+                    + "\n", 1, float(t))
+
+    def observe_block(self, times, rows):
+        if not len(times):
+            return
+        text = "".join(f"{t!r},{','.join(map(repr, row))}\n"
+                       for t, row in zip((times + 0.0).tolist(), (rows + 0.0).tolist()))
+        self._write(text, len(times), float(times[-1]))
+
+    def finish(self, error):
+        if self._fd is None:
+            return
+        problem = None
         try:
-            # + 0.0 makes a -0.0 (an FMU's -(0.0 * k), say) the 0.0 it means
-            self._file.write(repr(float(t) + 0.0) + ","
-                             + ",".join(map(repr, (values + 0.0).tolist())) + "\n")
-            now = _time.monotonic()
-            if now - self._last_flush > self.flush_interval:
-                self._file.flush()
-                self._last_flush = now
+            try:
+                self._complete()
+            except OutputError as exc:  # a full disk: the file ends at the last whole row
+                problem = exc
+                if self._regular:
+                    with contextlib.suppress(OSError):
+                        os.ftruncate(self._fd, self._base)
+            self._write_sidecar(**_ending(error if error is not None else problem),
+                                rows=self.rows, last_time=self.last_time, **self._messages())
+        finally:
+            self.release()
+        if problem is not None:
+            raise problem
+
+    # -- writing -----------------------------------------------------------------
+    def _write(self, text: str, rows: int = 0, last_time=None) -> None:
+        """One ``write`` of ``text`` (``rows`` rows, the last at ``last_time``): the
+        rest too, if the system takes only a part of it."""
+        self._complete()
+        self._base = self._tell()
+        self._buffer, self._pending = text.encode(), (rows, last_time)
+        self._complete()
+
+    def _tell(self) -> int:
+        """The file's offset: the system's for a file, counted here for a pipe."""
+        return os.lseek(self._fd, 0, os.SEEK_CUR) if self._regular else self._offset
+
+    def _complete(self) -> None:
+        """Write what of the last buffer is not in the file yet: the file offset says
+        how far it got, wherever an exception (a signal) came in between."""
+        try:
+            while self._buffer:
+                done = self._tell() - self._base
+                if done >= len(self._buffer):
+                    rows, last = self._pending
+                    self._buffer = b""
+                    self.rows += rows
+                    self.last_time = last if rows else self.last_time
+                    break
+                self._offset += os.write(self._fd, memoryview(self._buffer)[done:])
         except OSError as exc:  # a full disk, say
             raise OutputError.of(self.path, exc) from None
 
-    def finish(self, error):
-        if self._file is None:
-            return
-        self._close()
-        if error is None:
-            self._write_sidecar(status="completed")
-        else:
-            self._write_sidecar(status="failed", error=str(error))
-
-    def _close(self):
-        file, self._file = self._file, None
-        with writing(self.path):
-            file.close()  # closed also when its last flush fails
+    def _messages(self) -> dict:
+        return {} if self.messages is None else {"messages": self.messages.summary()}
 
     def _write_sidecar(self, **extra):
-        text = json.dumps({**self._meta, **extra}, indent=2, default=str) + "\n"
-        with writing(self.sidecar):
-            self.sidecar.write_text(text, encoding="utf-8")
+        write_json(self.sidecar, {**self._meta, **extra})
+
+
+def write_json(path: Path, obj) -> None:
+    """Write ``obj`` as JSON to ``path`` atomically (a temporary file beside it, renamed
+    over it): a reader sees the old file or the new one, never a part. Non-finite
+    numbers are written as null (JSON has none), NumPy scalars as numbers."""
+    text = json.dumps(_jsonable(obj), indent=2, allow_nan=False) + "\n"
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    with writing(path):
+        try:
+            with open(tmp, "w", encoding="utf-8") as f:
+                f.write(text)
+            os.replace(tmp, path)
+        except BaseException:
+            tmp.unlink(missing_ok=True)
+            raise
+
+
+def _jsonable(obj):
+    """``obj`` with what JSON cannot hold made plain: NaN and infinities None, NumPy
+    scalars and arrays Python numbers and lists, anything else unknown its str."""
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return _jsonable(obj.tolist())
+    if isinstance(obj, np.generic):
+        obj = obj.item()
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if obj is None or isinstance(obj, (str, int, bool)):
+        return obj
+    return str(obj)
+
+
+def _ending(error) -> dict:
+    """The sidecar's fields for how a run ended (``error`` None: completed)."""
+    from .interrupts import Interrupted
+
+    if error is None:
+        return {"status": "completed"}
+    if isinstance(error, KeyboardInterrupt):
+        name = error.signal_name if isinstance(error, Interrupted) else "SIGINT"
+        return {"status": "interrupted", "signal": name, "error": f"interrupted by {name}"}
+    return {"status": "failed", "error": str(error)}
+
+
+#: the (device, inode) of every CSV a run of this process holds: a POSIX lock does not
+#: keep out another thread of the same process
+_claimed: set = set()
+_claimed_lock = threading.Lock()
+
+
+def _key(fd: int) -> tuple:
+    st = os.fstat(fd)
+    return st.st_dev, st.st_ino
+
+
+#: struct flock of Linux (l_type, l_whence, l_start, l_len, l_pid), for F_GETLK
+_FLOCK = "hhxxxxqqixxxx"
+
+
+def _lock_holder(fd: int) -> int | None:
+    """The pid of the process holding a lock on ``fd``'s file (F_GETLK), or None."""
+    try:
+        query = struct.pack(_FLOCK, fcntl.F_WRLCK, os.SEEK_SET, 0, 0, 0)
+        l_type, _, _, _, pid = struct.unpack(_FLOCK, fcntl.fcntl(fd, fcntl.F_GETLK, query))
+    except (OSError, struct.error):
+        return None
+    return pid if l_type != fcntl.F_UNLCK and pid > 0 else None
+
+
+def read_samples(path: str | Path, columns) -> np.ndarray:
+    """The samples of a run's CSV as the structured array :class:`MemoryRecorder`
+    gives (fields ``columns``, float64): the values as written, to the last bit."""
+    import pyarrow as pa
+    import pyarrow.csv as pacsv
+
+    columns = list(columns)
+    table = pacsv.read_csv(path, convert_options=pacsv.ConvertOptions(
+        column_types={c: pa.float64() for c in columns}, include_columns=columns))
+    out = np.empty(table.num_rows, dtype=np.dtype([(c, np.float64) for c in columns]))
+    for c in columns:
+        out[c] = table.column(c).to_numpy()
+    return out
 
 
 def sidecar_of(csv: str | Path) -> Path:

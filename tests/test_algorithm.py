@@ -158,19 +158,26 @@ def test_a_nan_fed_in_is_named_also_when_leaving_initialization_fails(fmu, tmp_p
 
 
 def test_a_csv_that_cannot_be_written_during_the_run_is_an_output_error(tmp_path):
+    import os
+
     from cosim.errors import OutputError
     from cosim.observers import CsvRecorder
 
-    rec = CsvRecorder(tmp_path / "r.csv", flush_interval=0.0)
+    rec = CsvRecorder(tmp_path / "r.csv")
     rec.start(["a"], {"a": "m"}, {})
-    rec._file.close()
-    rec._file = open("/dev/full", "w")  # a full disk: ENOSPC, and no file name
+    rec.observe(0.0, np.zeros(1))
+    full = os.open("/dev/full", os.O_WRONLY)  # a full disk: ENOSPC, and no file name
+    os.dup2(full, rec._fd)
+    os.close(full)
     with pytest.raises(OutputError) as info:
-        rec.observe(0.0, np.zeros(1))
+        rec.observe(0.5, np.zeros(1))
     assert str(info.value) == f"cannot write {tmp_path / 'r.csv'}: No space left on device"
-    with pytest.raises(OutputError):  # the last flush on closing meets it too
-        rec.finish(info.value)
-    assert rec._file is None
+    with pytest.raises(OutputError):  # the rest of the row on closing meets it too
+        rec.finish(None)
+    assert rec._fd is None
+    sidecar = json.loads((tmp_path / "r.json").read_text())  # the sidecar says so
+    assert sidecar["status"] == "failed" and "No space left" in sidecar["error"]
+    assert sidecar["rows"] == 1 and sidecar["last_time"] == 0.0
 
 
 def test_the_csv_writes_a_negative_zero_as_zero_and_every_other_value_exactly(tmp_path):
