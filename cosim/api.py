@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import copy
 import hashlib
+import math
 import platform
 import sys
 import tempfile
@@ -107,7 +108,8 @@ def save(system: System | str | Path, path: str | Path) -> Path:
 
 def simulate(system_or_path, stop=None, step=None, params=None, record=None,
              algorithm="gauss-seidel", out=None, progress=False, *, start=None,
-             observers=(), rtol=1e-10, atol=1e-12, max_iter=100, memory=None) -> Results:
+             observers=(), rtol=1e-10, atol=1e-12, max_iter=100, memory=None,
+             isolate=None, step_timeout=None) -> Results:
     """Run a system with the fixed-step master and return its results.
 
     Parameters
@@ -132,6 +134,15 @@ def simulate(system_or_path, stop=None, step=None, params=None, record=None,
         Keep every sample in memory as the run goes. Default: only when there is no
         ``out``; with one, the results read the samples back from it when asked for,
         so that a long run's memory does not grow with its length.
+    isolate : "all" or str or list of str, optional
+        Components whose FMUs run each in a process of its own (:mod:`cosim.isolate`),
+        besides those the system marks so (``<pc:Component isolate="true"/>``): a name,
+        ``"a,b"``, a list, or ``"all"``. Such an FMU's crash, exit or hang ends the run
+        with :class:`~cosim.errors.SlaveLostError`, the samples so far kept.
+    step_timeout : float, optional
+        Seconds of wall time an isolated FMU may take to answer a call (a step); past
+        it, its process is killed and the run fails naming it. Needs isolated
+        components: an FMU in the master's process cannot be stopped within a call.
 
     Called from the main thread, a SIGINT or SIGTERM stops the run as
     :class:`cosim.interrupts.Interrupted` (a KeyboardInterrupt), the CSV and the
@@ -149,7 +160,8 @@ def simulate(system_or_path, stop=None, step=None, params=None, record=None,
         try:
             return _simulate(system_or_path, stop, step, params, record, algorithm, csv,
                              progress, start, observers, (rtol, atol, max_iter),
-                             out is None if memory is None else memory, log)
+                             out is None if memory is None else memory, log,
+                             (isolate, step_timeout))
         except BaseException as exc:
             error = interrupts.attribute(exc)  # start-up cut short by a signal: the signal's
             if error is exc:
@@ -161,7 +173,7 @@ def simulate(system_or_path, stop=None, step=None, params=None, record=None,
 
 
 def _simulate(system_or_path, stop, step, params, record, algorithm, csv, progress, start,
-              observers, tolerances, keep, log) -> Results:
+              observers, tolerances, keep, log, isolation) -> Results:
     from .resolve import resolve, variable_step_needs
 
     system = (system_or_path if isinstance(system_or_path, System)
@@ -181,16 +193,18 @@ def _simulate(system_or_path, stop, step, params, record, algorithm, csv, progre
         warnings.warn(w, CosimWarning, stacklevel=3)
     parameters = {name: dict(comp.parameters) for name, comp in system.components.items()}
     recorded = _record_list(record, models)
+    isolated, timeout = _isolation(system, *isolation)
     overrides = {name: system.components[c].parameters[v]
                  for name, (c, v) in ((n, split_name(n)) for n in params)}
     meta = _provenance(system, identity, models, start, stop, step, algorithm, parameters,
                        overrides)
+    meta.update(isolated=sorted(isolated), step_timeout=timeout)
     memory = MemoryRecorder() if keep else None
     mine = [o for o in (memory, csv) if o is not None]
     if progress:
         mine.append(ProgressBar(stop, start))
     rtol, atol, max_iter = tolerances
-    with _Slaves(system, models, log) as slaves:
+    with _Slaves(system, models, log, isolated, timeout) as slaves:
         alg = FixedStepAlgorithm(slaves, models, report.connections, step,
                                  rates={n: c.rate for n, c in system.components.items()},
                                  algorithm=algorithm, record=recorded,
@@ -289,6 +303,39 @@ class Simulator:
     def __exit__(self, *exc):
         self.close()
         return False
+
+
+def _isolation(system, isolate, step_timeout) -> tuple[set, float | None]:
+    """The components to isolate (those given and those the system marks) and the
+    step timeout; a name that is no component, or a timeout with nothing isolated, is
+    refused naming it."""
+    names = list(system.components)
+    if isolate is True or isolate == "all":
+        chosen = set(names)
+    elif isolate is None or isolate is False:
+        chosen = set()
+    else:
+        given = isolate.split(",") if isinstance(isolate, str) else list(isolate)
+        chosen = {str(n).strip() for n in given if str(n).strip()}
+        unknown = sorted(chosen - set(names))
+        if unknown:
+            raise SystemDescriptionError(
+                f"isolate {unknown[0]!r}: no component {unknown[0]!r} "
+                f"(components: {', '.join(names)}, or all)")
+    chosen |= {n for n, c in system.components.items() if c.isolate}
+    if step_timeout is not None:
+        try:
+            step_timeout = float(step_timeout)
+        except (TypeError, ValueError):
+            raise UsageError(f"step_timeout {step_timeout!r}: expected seconds") from None
+        if not step_timeout > 0 or not math.isfinite(step_timeout):
+            raise SystemDescriptionError(f"step timeout {step_timeout!r}: must be a "
+                                         "positive number of seconds")
+        if not chosen:
+            raise SystemDescriptionError(
+                "a step timeout needs isolated FMUs (--isolate NAME or all): an FMU in "
+                "the master's process cannot be stopped within a call")
+    return chosen, step_timeout
 
 
 def _times(system, start, stop, step):
@@ -485,12 +532,14 @@ class _Slaves:
     into ``log``, a fatal signal in its code named (:func:`cosim.native.guard`); free
     on exit."""
 
-    def __init__(self, system, models, log=None):
+    def __init__(self, system, models, log=None, isolated=(), timeout=None):
         self.system, self.models, self.log = system, models, log
+        self.isolated, self.timeout = set(isolated), timeout
 
     def __enter__(self):
         import fmpy
 
+        from .isolate import IsolatedSlave
         from .slave import FmpySlave
 
         self.dirs, self.slaves, self._guard = {}, {}, None
@@ -503,13 +552,18 @@ class _Slaves:
                     fmpy.extract(str(md.path), self.dirs[md.path], include=_needed_here)
             users = {}
             for name in self.system.components:
-                users.setdefault(self.dirs[self.models[name].path], []).append(name)
+                if name not in self.isolated:
+                    users.setdefault(self.dirs[self.models[name].path], []).append(name)
             self._guard = native.guard(users)
             self._guard.__enter__()
-            for name in self.system.components:
+            for name in self.system.components:  # every child process starts at once
                 md = self.models[name]
-                slave = FmpySlave(name, md, self.dirs[md.path], self.log)
-                self.slaves[name] = slave
+                with interrupts.deferred():  # made and noted, to be freed, at once
+                    self.slaves[name] = (
+                        IsolatedSlave(name, md, self.dirs[md.path], self.log, self.timeout)
+                        if name in self.isolated
+                        else FmpySlave(name, md, self.dirs[md.path], self.log))
+            for slave in self.slaves.values():
                 slave.instantiate()
         except BaseException:
             self.__exit__(None, None, None)

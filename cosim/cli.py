@@ -4,8 +4,10 @@ A master any FMU user can run: it knows no unit of this project. Building the pr
 FMUs and its paper report are the workbench's own jobs (``pneusim``, examples/cli.py).
 
 Every user error (a :class:`~cosim.errors.CosimError`) is one line on stderr,
-``cosim: error: ...``, and exit status 2, without a traceback; warnings go to stderr as
-``cosim: warning: ...``.
+``cosim: error: ...``, and exit status 2 (3 for an isolated FMU that crashed or hung,
+:class:`~cosim.errors.SlaveLostError`), without a traceback; warnings go to stderr as
+``cosim: warning: ...``. SIGINT and SIGTERM end a run with one line, ``cosim:
+interrupted by SIGINT at t = ... s``, and 130 or 143.
 """
 from __future__ import annotations
 
@@ -65,6 +67,12 @@ def _parser() -> argparse.ArgumentParser:
                      "most 8 panels a file: more go to NAME_2.png, ...)")
     run.add_argument("--plot-vars", action="append", metavar="PATTERN",
                      help="variables to plot (glob, e.g. 'actuator*.p'; default all recorded)")
+    run.add_argument("--isolate", metavar="NAME[,NAME]|all",
+                     help="run these components' FMUs each in a process of its own: a "
+                          "crash or hang of one ends the run cleanly (exit 3)")
+    run.add_argument("--step-timeout", type=_positive, metavar="SECONDS",
+                     help="kill an isolated FMU that takes longer than this to answer "
+                          "a call (a step), and end the run")
     info = sub.add_parser("info", help="describe an FMU or a system")
     info.add_argument("path")
     check = sub.add_parser("check", help="check a system against its FMUs")
@@ -153,8 +161,8 @@ def _run(args) -> int:
         raise SystemDescriptionError(f"--plot {args.plot}: expected a .png file")
     res = simulate(args.system, stop=args.stop, step=args.step, params=dict(args.param),
                    record=args.record, algorithm=args.algorithm, out=args.out,
-                   progress=True)
-    print(f"{args.system}: {len(res.data)} samples to t = {res.data['time'][-1]:.9g} s"
+                   progress=True, isolate=args.isolate, step_timeout=args.step_timeout)
+    print(f"{args.system}: {res.samples} samples to t = {res.last_time:.9g} s"
           + (f", written to {args.out}" if args.out else ""))
     if args.plot:
         from .plot import write as plot

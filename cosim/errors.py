@@ -30,6 +30,14 @@ class SimulationError(CosimError):
     """A failure during a run: an FMU returned error/discard, a loop did not converge."""
 
 
+class SlaveLostError(SimulationError):
+    """An FMU in a process of its own (``--isolate``) that crashed, exited or did not
+    answer in time (``--step-timeout``): the message names the component, the signal
+    or the timeout, the call and the time. The command line exits 3."""
+
+    exit_status = 3
+
+
 class OutputError(CosimError):
     """An output file or directory (``--out``, ``--plot``, ``out=``, ``save``) that
     cannot be written: ``cannot write PATH: REASON``, the path as the user gave it and

@@ -50,7 +50,7 @@ class Execution:
         observers told, the slaves freed) is not cut short by another signal."""
         alg = self.algorithm
         values = np.empty(len(alg.columns))
-        error = None
+        error, reached = None, None
         started = []
         try:
             for obs in self.observers:
@@ -58,6 +58,7 @@ class Execution:
                 started.append(obs)
             alg.initialize(start, stop, parameters)
             self._notify(alg.time, alg.sample(values))
+            reached = alg.time
             # blocks of steps: the C loop of the algorithm runs a block in one call, and
             # observers may take a block at once (Observer.observe_block)
             times = np.empty(self.BLOCK)
@@ -68,6 +69,7 @@ class Execution:
                 k, step_error = alg.advance(times, rows, clock() + self.BLOCK_SECONDS)
                 if k:
                     self._notify_block(times[:k], rows[:k])
+                    reached = float(times[k - 1])
                 if step_error is not None:
                     raise step_error
             alg.terminate()
@@ -75,7 +77,7 @@ class Execution:
         except BaseException as exc:
             error = interrupts.attribute(exc)
             if isinstance(error, interrupts.Interrupted) and error.time is None:
-                error.time = alg.time
+                error.time = reached  # the last communication point observed
         with interrupts.deferred():
             self._close(started, error)
         if error is not None:

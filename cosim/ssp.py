@@ -23,6 +23,7 @@ tools ignore::
       <ssd:Annotations>
         <ssc:Annotation type="org.pneusim.cosim">
           <pc:Component rate="1/4"/>   <!-- step = rate x base step: 4 sub-steps -->
+          <!-- isolate="true": the FMU runs in a process of its own (cosim.isolate) -->
         </ssc:Annotation>
       </ssd:Annotations>
     </ssd:Component>
@@ -246,6 +247,7 @@ def _component(el: etree._Element, system: System, path: Path) -> None:
     if "." in name:
         raise SystemDescriptionError(f"{where}: component name {name!r} must not contain a dot")
     comp = system.add_component(name, el.get("source"), rate=_rate(el, system, where))
+    comp.isolate = _isolate(el, where)
     for c in el.findall("ssd:Connectors/ssd:Connector", NS):
         comp.connectors[c.get("name")] = _connector(c)
     for binding in _bindings(el, path, comp.path):
@@ -268,6 +270,18 @@ def _rate(el, system: System, where: str) -> Fraction:
         raise SystemDescriptionError(
             f"{where}: component {el.get('name')!r}: rate {rate} must be an integer n or 1/n")
     return rate
+
+
+def _isolate(el, where: str) -> bool:
+    """``<pc:Component isolate="true"/>``: the FMU runs in a process of its own."""
+    ours = _annotation(el, PC_TYPE, "pc:Component")
+    text = None if ours is None else ours.get("isolate")
+    if text is None:
+        return False
+    if text not in ("true", "false", "1", "0"):
+        raise SystemDescriptionError(f"{where}: component {el.get('name')!r}: isolate="
+                                     f"{text!r} is not a boolean (true or false)")
+    return text in ("true", "1")
 
 
 def _connector(el: etree._Element) -> Connector:

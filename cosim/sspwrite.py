@@ -219,10 +219,14 @@ def _component(parent, comp: Component, source: str, system: System, base,
             if c.type is not None:
                 _e(cel, f"ssc:{c.type}", unit=c.unit if c.type == "Real" else None)
     _parameters(el, comp, system, common)
-    if comp.rate != 1:
+    if comp.rate != 1 or comp.isolate:
         anns = _e(el, "ssd:Annotations")
         ours = _e(anns, "ssc:Annotation", type=PC_TYPE)
-        etree.SubElement(ours, f"{{{PC_NS}}}Component").set("rate", str(comp.rate))
+        mine = etree.SubElement(ours, f"{{{PC_NS}}}Component")
+        if comp.rate != 1:
+            mine.set("rate", str(comp.rate))
+        if comp.isolate:
+            mine.set("isolate", "true")
     if base is not None and any(c.rate != 1 for c in system.components.values()):
         anns = el.find("ssd:Annotations", NS)
         anns = _e(el, "ssd:Annotations") if anns is None else anns

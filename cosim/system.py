@@ -90,6 +90,8 @@ class Component:
     ``rate`` is the component's communication step as a multiple of the system's base
     step: 1 (the default), an integer n (steps every n base steps), or 1/n (n sub-steps
     per base step, exchanging values with the other components of the same rate).
+    ``isolate``: run the FMU in a process of its own (:mod:`cosim.isolate`), so that
+    its crash or hang ends the run cleanly instead of the master.
     """
 
     name: str
@@ -98,6 +100,7 @@ class Component:
     connectors: dict[str, Connector] = field(default_factory=dict)
     parameters: dict[str, object] = field(default_factory=dict)
     rate: Fraction = Fraction(1)
+    isolate: bool = False
     #: units of parameter values given with one (SSV ``unit``); the system check
     #: converts such values into the FMU variable's unit and drops the entry
     parameter_units: dict[str, str] = field(default_factory=dict)
@@ -146,7 +149,7 @@ class System:
         return None if self.source_file is None else str(self.source_file)
 
     def add_component(self, name: str, source: str | Path, *, parameters: dict | None = None,
-                      rate: Fraction | int | str = 1) -> Component:
+                      rate: Fraction | int | str = 1, isolate: bool = False) -> Component:
         """Add an FMU component; ``source`` is a path (relative to the SSD when written)."""
         if not name or "." in name:
             raise SystemDescriptionError(f"component name {name!r}: must be non-empty and contain no dot")
@@ -156,7 +159,7 @@ class System:
         if path is not None and self.source_file is not None and not path.is_absolute():
             path = (self.source_file.parent / path).resolve()
         comp = Component(name, str(source), path, parameters=dict(parameters or {}),
-                         rate=Fraction(rate))
+                         rate=Fraction(rate), isolate=bool(isolate))
         self.components[name] = comp
         return comp
 

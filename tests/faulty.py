@@ -26,14 +26,14 @@ def fmus(directory) -> dict:
     return {name: cfmu.build(name, directory) for name in ("Faulty", "Block")}
 
 
-def system(path, built: dict, *, stop=1.0, step=1e-3, **faulty) -> Path:
+def system(path, built: dict, *, isolate=False, stop=1.0, step=1e-3, **faulty) -> Path:
     """An .ssd at ``path``: ``source`` (Block) -> ``trouble`` (Faulty, ``faulty``
-    parameters)."""
+    parameters; ``isolate``: the SSD annotation that runs it in a process of its own)."""
     import cosim
 
     s = cosim.System(Path(path).stem, stop_time=stop, step=step)
     s.add_component("source", str(built["Block"]), parameters={"u": 1.0})
-    s.add_component("trouble", str(built["Faulty"]), parameters=faulty)
+    s.add_component("trouble", str(built["Faulty"]), parameters=faulty, isolate=isolate)
     s.connect("source.ramp", "trouble.u")
     return cosim.save(s, path)
 
