@@ -147,14 +147,21 @@ class FixedStepAlgorithm:
                 f"number{then}")
 
     def _set_parameters(self, name, slave, values):
+        """Set ``values`` (variable -> value): one batch per FMI type, in the order
+        given within it; Strings one by one."""
         md = self.models[name]
+        by_type: dict[str, tuple[list, list]] = {}
         for var, value in values.items():
             v = md.variable(var, name)
             if v.type == "String":
                 slave.set_string([v.value_reference], [str(value)])
                 continue
-            batch = slave.batch(v.type, [v.value_reference])
-            batch.values[0] = value
+            vrs, vals = by_type.setdefault(v.type, ([], []))
+            vrs.append(v.value_reference)
+            vals.append(value)
+        for type_, (vrs, vals) in by_type.items():
+            batch = slave.batch(type_, vrs)
+            batch.values[:] = vals
             slave.set(batch)
 
     def _run(self, run, first, *args):
@@ -260,9 +267,15 @@ def executor_for(plan, fast: bool = True) -> Executor:
 
 def _check_slaves(slaves: dict) -> None:
     """Every slave must offer what :class:`cosim.slave.Slave` declares (a TypeError,
-    naming what it lacks: a bug of the host that made it, not the user's)."""
+    naming what it lacks: a bug of the host that made it, not the user's). Checked once
+    per class (a Protocol's isinstance is slow: 10,000 slaves)."""
+    good = set()
     for name, slave in slaves.items():
-        if not isinstance(slave, Slave):
+        if type(slave) in good:
+            continue
+        if isinstance(slave, Slave):
+            good.add(type(slave))
+        else:
             lacks = sorted(m for m in (*Slave.__abstractmethods__, "name")
                            if not hasattr(slave, m))
             raise TypeError(f"slave {name!r}: a {type(slave).__name__} is not a "

@@ -82,6 +82,7 @@ class PythonExecutor(Executor):
         self.tick, self.time, self.t0 = 0, 0.0, 0.0
         self._phases = [(tuple(_stepper(s) for s in ph.steps), self._program(ph.calls))
                         for ph in plan.phases]
+        self._runs = {}  # id of a tuple of calls -> (the tuple, its runners)
 
     def begin(self, t0: float) -> None:
         self.t0, self.tick, self.time = float(t0), 0, float(t0)
@@ -89,7 +90,10 @@ class PythonExecutor(Executor):
     def run_calls(self, calls, time: float) -> None:
         self.time = time
         y = self.plan.y
-        for run in [self._runner(c) for c in calls]:
+        runs = self._runs.get(id(calls))
+        if runs is None or runs[0] is not calls:  # made once per tuple of calls
+            runs = self._runs[id(calls)] = (calls, [self._runner(c) for c in calls])
+        for run in runs[1]:
             run(y)
 
     def run_ticks(self, first: int, last: int) -> None:

@@ -183,7 +183,7 @@ def _compile(so: Path, source: Path = SOURCE) -> bool:
     return proc.returncode == 0
 
 
-def _address(fn) -> int | None:
+def _address_of(fn) -> int | None:
     """The C address of a ctypes function object; None for anything else (a wrapper)."""
     if not isinstance(fn, ctypes._CFuncPtr):
         return None
@@ -293,6 +293,13 @@ def _c_phase(phase):
     """``(steppers, xfers, arrays to keep)`` of a phase for the C loop; None if some
     call of it is not a raw ctypes call the C loop makes."""
     steppers, xfers, keep = [], [], []
+    addresses = {}  # the instances of one FMU share their entry points
+
+    def _address(fn):
+        key = id(fn)
+        if key not in addresses:
+            addresses[key] = (fn, _address_of(fn))
+        return addresses[key][1]
     for s in phase.steps:
         addr = None if s.raw is None else _address(s.raw.do_step)
         if addr is None:

@@ -15,6 +15,7 @@ and :class:`Loop` entries that the algorithm iterates to a fixed point.
 from __future__ import annotations
 
 import graphlib
+import heapq
 from dataclasses import dataclass
 from typing import Iterable, Mapping
 
@@ -130,6 +131,10 @@ def schedule(graph: Mapping[Node, set[Node]],
     previous one is taken first, so that consecutive operations group into one batch;
     otherwise gets before sets (reading every ready output first makes more inputs
     complete), then the first in ``component_order`` (then by name).
+
+    O(n log n) in the nodes and edges: the ready operations are kept in a heap by that
+    order and, per (component, kind), in a heap of their own, so that neither the next
+    one nor those of the same component and kind are searched for.
     """
     rank = {c: i for i, c in enumerate(component_order)}
     sccs = strongly_connected(graph)
@@ -142,32 +147,45 @@ def schedule(graph: Mapping[Node, set[Node]],
                 if member[succ] != i:
                     sorter.add(member[succ], i)
     sorter.prepare()
-
-    def key(i):
-        kind, comp, _ = sccs[i][0]
-        loop = len(sccs[i]) > 1
-        return (comp, "get" if kind == "out" else "set", loop)
-
-    def order(i):
-        comp, kind, loop = key(i)
-        return (loop, kind == "set", rank.get(comp, len(rank)), comp, sccs[i][0][2])
-
+    keys, orders = [], []
+    for scc in sccs:
+        kind, comp, var = scc[0]
+        loop, op = len(scc) > 1, "get" if kind == "out" else "set"
+        keys.append((comp, op, loop))
+        orders.append((loop, op == "set", rank.get(comp, len(rank)), comp, var))
     ops: list[Op | Loop] = []
+    ready: list = []       # (order, i) of every ready operation; taken ones are skipped
+    by_key: dict = {}      # (component, kind) -> (order, i) of its ready operations
     pool: set[int] = set()
     last = None
     while sorter.is_active():
-        pool.update(sorter.get_ready())
-        same = sorted((i for i in pool if key(i) == last and not key(i)[2]), key=order)
+        for i in sorter.get_ready():
+            pool.add(i)
+            heapq.heappush(ready, (orders[i], i))
+            if not keys[i][2]:
+                heapq.heappush(by_key.setdefault(keys[i], []), (orders[i], i))
+        same = _take(by_key.get(last, []), pool) if last is not None and not last[2] else []
         if not same:
-            first = min(pool, key=order)
-            last = key(first)
-            same = [first] if last[2] else sorted(
-                (i for i in pool if key(i) == last), key=order)
+            while ready[0][1] not in pool:
+                heapq.heappop(ready)
+            first = ready[0][1]
+            last = keys[first]
+            same = [first] if last[2] else _take(by_key[last], pool)
         for i in same:
             pool.discard(i)
             sorter.done(i)
             _append(ops, sccs[i])
     return ops
+
+
+def _take(heap: list, pool: set) -> list[int]:
+    """Every operation of ``heap`` still in ``pool``, in order (the heap emptied)."""
+    out = []
+    while heap:
+        i = heapq.heappop(heap)[1]
+        if i in pool:
+            out.append(i)
+    return out
 
 
 def _append(ops: list, scc: list[Node]) -> None:

@@ -78,8 +78,9 @@ def resolve(system: System, algorithm: str = "gauss-seidel") -> CheckReport:
     if algorithm not in ALGORITHMS:
         raise SystemDescriptionError(f"unknown algorithm {algorithm!r}; use one of {', '.join(ALGORITHMS)}")
     report = CheckReport(system, algorithm)
+    loaded = {}  # FMU path -> its model description: read once for all its components
     for comp in system.components.values():
-        md = _load(comp, system, report)
+        md = _load(comp, system, report, loaded)
         if md is not None:
             report.models[comp.name] = md
             _check_connectors(comp, md, report)
@@ -110,13 +111,23 @@ def resolve(system: System, algorithm: str = "gauss-seidel") -> CheckReport:
 
 # -- components ---------------------------------------------------------------------
 
-def _load(comp: Component, system: System, report: CheckReport):
+def _load(comp: Component, system: System, report: CheckReport, loaded=None):
     """The component's model description, if its FMU can run here; else None, with
-    the reason in the report (what the run would fail on when it loads the FMU)."""
+    the reason in the report (what the run would fail on when it loads the FMU).
+    ``loaded``: the model descriptions of this check so far, by path."""
     if comp.path is None and source_scheme(comp.source):
         report.error(FmuLoadError(_not_a_file(comp)))
         return None
     path = comp.path if comp.path is not None else Path(comp.source)
+    if loaded is not None and path in loaded:
+        return loaded[path]
+    md = _load_path(comp, path, system, report)
+    if loaded is not None and md is not None:
+        loaded[path] = md
+    return md
+
+
+def _load_path(comp: Component, path: Path, system: System, report: CheckReport):
     if not path.is_file():
         report.error(FmuLoadError(_missing_fmu(comp, path, system)))
         return None

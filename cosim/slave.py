@@ -10,10 +10,12 @@ NumPy value array; the algorithm creates its batches once and then only calls
 from __future__ import annotations
 
 import ast
+import copy
 import ctypes
 import math
 import re
 import shutil
+import threading
 from abc import abstractmethod
 from typing import Callable, Mapping, NamedTuple, Protocol, runtime_checkable
 
@@ -244,6 +246,45 @@ def raw_functions(dll) -> dict:
     return out
 
 
+#: (extraction directory, model identifier) -> [fmpy FMU2Slave, raw functions, users]
+_LIBRARIES: dict[tuple[str, str], list] = {}
+_LIBRARIES_LOCK = threading.Lock()
+
+
+def _loaded(md, directory: str, name: str):
+    """``(FMU2Slave, raw functions, key)`` for a new instance ``name`` of the FMU
+    extracted in ``directory``. The instances of one extracted FMU share the loaded
+    library and fmpy's wrappers of its functions (an FMU2Slave of its own costs a
+    ``dlopen`` and ~40 ``inspect.signature`` calls, 5 to 90 ms: 10,000 instances were
+    minutes); each has its own copy of the FMU2Slave for its instance name, component
+    and callbacks. The library is unloaded when the last of them is freed
+    (:func:`_unload`)."""
+    from fmpy.fmi2 import FMU2Slave
+
+    key = (str(directory), md.model_identifier)
+    with _LIBRARIES_LOCK:
+        entry = _LIBRARIES.get(key)
+        if entry is None:
+            fmu = FMU2Slave(guid=md.guid, unzipDirectory=str(directory),
+                            modelIdentifier=md.model_identifier, instanceName=name)
+            entry = _LIBRARIES[key] = [fmu, raw_functions(fmu.dll), 0]
+        entry[2] += 1
+    fmu = copy.copy(entry[0])
+    fmu.instanceName, fmu.component, fmu.callbacks = name, None, None
+    return fmu, entry[1], key
+
+
+def _unload(key) -> None:
+    """One instance fewer of the library ``key``; unloaded when none is left."""
+    with _LIBRARIES_LOCK:
+        entry = _LIBRARIES[key]
+        entry[2] -= 1
+        if entry[2] > 0:
+            return
+        del _LIBRARIES[key]
+    entry[0].freeLibrary()
+
+
 class FmpySlave(Slave):
     """An FMI 2.0 co-simulation FMU in this process, over :class:`fmpy.fmi2.FMU2Slave`.
 
@@ -269,7 +310,6 @@ class FmpySlave(Slave):
 
     def __init__(self, name: str, md, unzip_dir: str | None = None, log=None):
         import fmpy
-        from fmpy.fmi2 import FMU2Slave
 
         self.name = name
         self.md = md
@@ -279,12 +319,10 @@ class FmpySlave(Slave):
         self._own_dir = unzip_dir is None
         try:
             self._dir = fmpy.extract(str(md.path)) if unzip_dir is None else unzip_dir
-            self._fmu = FMU2Slave(guid=md.guid, unzipDirectory=self._dir,
-                                  modelIdentifier=md.model_identifier, instanceName=name)
+            self._fmu, fn, self._library = _loaded(md, self._dir, name)
         except Exception as exc:  # fmpy raises bare Exception for a missing binary
             self._cleanup_dir()
             raise FmuLoadError(f"component {name!r} ({md.path.name}): cannot load: {exc}") from None
-        fn = raw_functions(self._fmu.dll)
         self._get = {"Real": fn["fmi2GetReal"], "Integer": fn["fmi2GetInteger"],
                      "Enumeration": fn["fmi2GetInteger"], "Boolean": fn["fmi2GetBoolean"]}
         self._set = {"Real": fn["fmi2SetReal"], "Integer": fn["fmi2SetInteger"],
@@ -400,7 +438,7 @@ class FmpySlave(Slave):
         try:
             if self._instantiated and not self._fatal:
                 self._fmu.fmi2FreeInstance(self._c)
-            self._fmu.freeLibrary()
+            _unload(self._library)
         finally:
             if self._release_logger is not None:
                 self._release_logger()

@@ -162,8 +162,11 @@ def _root(system: System, sources: dict[str, str], parameter_set: str | None = N
     sys_el = _e(root, "ssd:System", name=system.name)
     elements = _e(sys_el, "ssd:Elements")
     base = _osp_base(system)
+    multirate = base is not None and any(c.rate != 1 for c in system.components.values())
+    ends = _connection_ends(system)
     for comp in system.components.values():
-        _component(elements, comp, sources[comp.name], system, base, parameter_set)
+        _component(elements, comp, sources[comp.name], system, base if multirate else None,
+                   parameter_set, ends.get(comp.name, ()))
     if not len(elements):
         sys_el.remove(elements)
     if system.connections:
@@ -208,10 +211,12 @@ def _default_experiment(root, system: System, base: float | None) -> None:
 
 
 def _component(parent, comp: Component, source: str, system: System, base,
-               common: str | None) -> None:
+               common: str | None, ends=()) -> None:
+    """``base``: the OSP base step where the system is multi-rate (a step hint for each
+    component), else None; ``ends``: the component's connection ends (``(name, kind)``)."""
     el = _e(parent, "ssd:Component", name=comp.name, type="application/x-fmu-sharedlibrary",
             source=source)
-    connectors = _connectors(comp, system)
+    connectors = _connectors(comp, ends)
     if connectors:
         cs = _e(el, "ssd:Connectors")
         for c in connectors:
@@ -227,7 +232,7 @@ def _component(parent, comp: Component, source: str, system: System, base,
             mine.set("rate", str(comp.rate))
         if comp.isolate:
             mine.set("isolate", "true")
-    if base is not None and any(c.rate != 1 for c in system.components.values()):
+    if base is not None:
         anns = el.find("ssd:Annotations", NS)
         anns = _e(el, "ssd:Annotations") if anns is None else anns
         osp = _e(anns, "ssc:Annotation", type=OSP_TYPE)
@@ -235,13 +240,21 @@ def _component(parent, comp: Component, source: str, system: System, base,
             "value", repr(system.step * float(comp.rate)))
 
 
-def _connectors(comp: Component, system: System) -> list[Connector]:
-    """Declared connectors plus one for every connection end (SSP requires them)."""
-    result = dict(comp.connectors)
+def _connection_ends(system: System) -> dict[str, list[tuple[str, str]]]:
+    """component -> ``(connector, kind)`` of every connection end at it, in order."""
+    ends: dict[str, list] = {}
     for conn in system.connections:
         for (el, name), kind in ((conn.start, "output"), (conn.end, "input")):
-            if el == comp.name and name not in result:
-                result[name] = Connector(name, kind)
+            ends.setdefault(el, []).append((name, kind))
+    return ends
+
+
+def _connectors(comp: Component, ends) -> list[Connector]:
+    """Declared connectors plus one for every connection end (SSP requires them)."""
+    result = dict(comp.connectors)
+    for name, kind in ends:
+        if name not in result:
+            result[name] = Connector(name, kind)
     return list(result.values())
 
 

@@ -130,3 +130,62 @@ def _reachable(g, start):
                 seen.add(s)
                 todo.append(s)
     return seen
+
+
+def _schedule_by_search(g, component_order=()):
+    """The rule of graph.schedule, written the direct way: at each turn, search the
+    ready operations for those of the component and kind just taken, else the first
+    by (loop, set after get, component order, name). Quadratic; the reference."""
+    rank = {c: i for i, c in enumerate(component_order)}
+    sccs = graph.strongly_connected(g)
+    member = {node: i for i, scc in enumerate(sccs) for node in scc}
+    sorter = graphlib.TopologicalSorter()
+    for i, scc in enumerate(sccs):
+        sorter.add(i)
+        for node in scc:
+            for succ in g[node]:
+                if member[succ] != i:
+                    sorter.add(member[succ], i)
+    sorter.prepare()
+
+    def key(i):
+        kind, comp, _ = sccs[i][0]
+        return comp, "get" if kind == "out" else "set", len(sccs[i]) > 1
+
+    def order(i):
+        comp, kind, loop = key(i)
+        return loop, kind == "set", rank.get(comp, len(rank)), comp, sccs[i][0][2]
+
+    ops, pool, last = [], set(), None
+    while sorter.is_active():
+        pool.update(sorter.get_ready())
+        same = sorted((i for i in pool if key(i) == last and not key(i)[2]), key=order)
+        if not same:
+            first = min(pool, key=order)
+            last = key(first)
+            same = [first] if last[2] else sorted((i for i in pool if key(i) == last), key=order)
+        for i in same:
+            pool.discard(i)
+            sorter.done(i)
+            graph._append(ops, sccs[i])
+    return ops
+
+
+def test_the_schedule_is_the_rules_on_random_systems_of_components():
+    """graph.schedule (heaps, n log n) equals the rule searched directly, on random
+    systems of components with feedthrough, loops and a random component order."""
+    import random
+
+    rng = random.Random(11)
+    for _ in range(400):
+        comps = [f"c{i}" for i in range(rng.randint(1, 7))]
+        ft = {c: {f"y{j}": {f"u{k}" for k in range(3) if rng.random() < 0.4}
+                  for j in range(rng.randint(1, 3))} for c in comps}
+        conns = [((src, rng.choice(sorted(ft[src]))), (c, f"u{k}"))
+                 for c in comps for k in range(3) if rng.random() < 0.6
+                 for src in [rng.choice(comps)]]
+        g = graph.build(ft, conns)
+        order = rng.sample(comps, len(comps))
+        ops = graph.schedule(g, order)
+        assert ops == _schedule_by_search(g, order)
+        _assert_order(g, ops)
