@@ -25,24 +25,17 @@ bit (``tests/test_fastloop.py``), only slower.
 from __future__ import annotations
 
 import ctypes
-import hashlib
 import os
-import shutil
-import subprocess
-import sys
 import warnings
 from pathlib import Path
 
 import numpy as np
 
-from . import cache
+from . import clib
 from .executor import PythonExecutor, fail
 from .plan import Get, Loop, Set
 
 SOURCE = Path(__file__).with_name("fastloop.c")
-#: No contraction of a*b + c into one fused multiply-add (gcc's default where the CPU
-#: has one, e.g. aarch64): the times t0 + (m + 1 - p)·delta must round as Python's do.
-CFLAGS = ("-shared", "-fPIC", "-O2", "-ffp-contract=off")
 _lib = None
 _tried = False
 
@@ -96,7 +89,7 @@ def library():
     _tried = True
     if os.environ.get("COSIM_FASTLOOP", "1") == "0":
         return None
-    lib = compiled(SOURCE, ctypes.PyDLL)  # PyDLL: the GIL stays held (PythonFMU takes it)
+    lib = clib.compiled(SOURCE, ctypes.PyDLL)  # PyDLL: the GIL stays held (PythonFMU takes it)
     if lib is None:
         return None
     # no argtypes: CExecutor passes ctypes objects made once (a conversion of ten
@@ -111,31 +104,6 @@ def library():
         return None
     _lib = lib
     return _lib
-
-
-def compiled(source: Path, dll=ctypes.CDLL):
-    """The master's C ``source`` compiled and loaded (``dll``: ctypes.CDLL or PyDLL);
-    None where it cannot be (no compiler, not Linux). Built once per machine into
-    the cache, named by the hash of the source, flags and ABI; loaded from there only
-    if it and its directory are this user's alone, else compiled into a private
-    temporary directory, removed once the library is mapped."""
-    if not sys.platform.startswith("linux"):
-        return None
-    text = source.read_bytes()
-    key = hashlib.sha256(text + " ".join(CFLAGS).encode()
-                         + sys.implementation.cache_tag.encode()
-                         + os.uname().machine.encode()).hexdigest()[:16]
-    made = cache.file(f"{source.stem}-{key}.so", lambda so: _compile(so, source))
-    if made is None:
-        return None
-    so, private = made
-    try:
-        return dll(str(so))
-    except OSError:
-        return None
-    finally:
-        if private:  # a directory of this process alone: the library is mapped, not needed
-            shutil.rmtree(so.parent, ignore_errors=True)
 
 
 def layout_mismatch(lib, mirrors=None) -> str | None:
@@ -164,23 +132,6 @@ def layout_mismatch(lib, mirrors=None) -> str | None:
             return (f"the {what} {name} is {c_side[name]} in fastloop.c but "
                     f"{py_side[name]} in its ctypes mirror in cosim/fastloop.py")
     return None
-
-
-def _compile(so: Path, source: Path = SOURCE) -> bool:
-    """Compile ``source`` into ``so``; False if it cannot be compiled. Interrupted (a
-    signal), gcc is terminated, not killed: it removes its temporary files then."""
-    cc = shutil.which(os.environ.get("CC", "gcc"))
-    if cc is None:
-        return False
-    proc = subprocess.Popen([cc, *CFLAGS, "-o", str(so), str(source)],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    try:
-        proc.wait()
-    except BaseException:
-        proc.terminate()
-        proc.wait()
-        raise
-    return proc.returncode == 0
 
 
 def _address_of(fn) -> int | None:

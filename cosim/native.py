@@ -12,7 +12,7 @@
   :attr:`cosim.execution.Execution.BLOCK_SECONDS` of wall time earlier): the master
   cannot survive an FMU in its own process, an isolated one it can (:mod:`cosim.isolate`).
 
-Compiled and loaded like the C loop (:func:`cosim.fastloop.compiled`); without a C
+Compiled and loaded like the C loop (:func:`cosim.clib.compiled`); without a C
 compiler, the logger is fmpy's (messages as their printf template) and no crash note
 is written (``faulthandler``'s traceback still is).
 """
@@ -23,6 +23,8 @@ import faulthandler
 import threading
 from contextlib import contextmanager
 from pathlib import Path
+
+from . import clib
 
 SOURCE = Path(__file__).with_name("native.c")
 _SINK = ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_char_p, ctypes.c_int,
@@ -40,9 +42,7 @@ def library():
     if _tried:
         return _lib
     _tried = True
-    from .fastloop import compiled
-
-    lib = compiled(SOURCE, ctypes.CDLL)
+    lib = clib.compiled(SOURCE, ctypes.CDLL)
     if lib is None:
         return None
     lib.cosim_guard_install.restype = ctypes.c_int

@@ -50,10 +50,11 @@ def test_the_check_sees_a_lazy_import(tmp_path):
 #: cosim's own modules in layers, top to bottom (docs/architecture.md): a module
 #: imports only modules of the layers below its own (view/ counts as one module)
 COSIM_LAYERS = (("__main__",), ("cli",), ("__init__",), ("studies",), ("view",), ("api",),
-                ("text", "plot"), ("resolve",), ("bindings",), ("execution", "observers"),
-                ("algorithm",), ("fastloop",), ("executor",), ("plan",), ("graph", "slave"),
-                ("ssp",), ("sspwrite",), ("sspxml",), ("modeldesc", "units", "cache", "figures"),
-                ("system",), ("errors",))
+                ("text", "plot"), ("resolve",), ("bindings",),
+                ("execution", "observers", "isolate"), ("algorithm",), ("fastloop",), ("executor",), ("plan",), ("graph", "slave"),
+                ("native",), ("ssp",), ("sspwrite",), ("sspxml",), ("clib",),
+                ("modeldesc", "units", "cache", "figures"), ("system",),
+                ("errors", "interrupts", "messages"))
 
 
 def cosim_imports(path):
