@@ -22,13 +22,17 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__, interrupts, native
+from . import __version__, cache, interrupts, native
 from .algorithm import FixedStepAlgorithm
-from .errors import CosimError, SystemDescriptionError, UsageError
+from .errors import CosimError, FmuLoadError, SystemDescriptionError, UsageError
 from .execution import Execution
 from .messages import MessageLog
 from .observers import CsvRecorder, MemoryRecorder, ProgressBar
 from .system import BindingSource, System, split_name
+
+
+#: a run of more steps than this says how many before it starts
+LONG_RUN = 1e8
 
 
 class CosimWarning(UserWarning):
@@ -186,6 +190,11 @@ def _simulate(system_or_path, stop, step, params, record, algorithm, csv, progre
     resolve(system, algorithm).raise_if_errors()  # missing FMUs etc. first
     _apply_params(system, params)
     start, stop, step = _times(system, start, stop, step)
+    steps = (stop - start) / step
+    if steps > LONG_RUN:
+        warnings.warn(f"system {system.name!r}: {steps:,.0f} steps of {step:g} s to "
+                      f"t = {stop:g} s, more than {LONG_RUN:.0e}: this run is long "
+                      "(SIGINT stops it, the rows so far kept)", CosimWarning, stacklevel=3)
     report = resolve(system, algorithm)  # again: the overrides count as bindings
     report.raise_if_errors()
     models = report.models
@@ -537,8 +546,6 @@ class _Slaves:
         self.isolated, self.timeout = set(isolated), timeout
 
     def __enter__(self):
-        import fmpy
-
         from .isolate import IsolatedSlave
         from .slave import FmpySlave
 
@@ -549,7 +556,8 @@ class _Slaves:
                 if md.path not in self.dirs:
                     with interrupts.deferred():  # made and noted, to be removed, at once
                         self.dirs[md.path] = tempfile.mkdtemp(prefix="cosim_")
-                    fmpy.extract(str(md.path), self.dirs[md.path], include=_needed_here)
+                    cache.extract(md.path, Path(self.dirs[md.path]), include=_needed_here,
+                                  error=FmuLoadError)
             users = {}
             for name in self.system.components:
                 if name not in self.isolated:

@@ -150,7 +150,8 @@ def _parse(path: Path, schema: str) -> etree._Element:
 def _extract(archive: Path) -> Path:
     """Extract an .ssp once, into the cache (:func:`cosim.cache.directory`: used only
     where it is this user's alone, since the archive's FMU binaries get loaded) under
-    a name made of its content hash."""
+    a name made of its content hash, by :func:`cosim.cache.extract` (size-bounded;
+    links, absolute and climbing entries refused)."""
     digest = hashlib.sha256(archive.read_bytes()).hexdigest()[:16]
 
     def fill(where: Path) -> None:
@@ -158,9 +159,10 @@ def _extract(archive: Path) -> Path:
             with zipfile.ZipFile(archive) as zf:
                 if SSD_IN_SSP not in zf.namelist():
                     raise SystemDescriptionError(f"{archive}: SSP archive has no {SSD_IN_SSP}")
-                zf.extractall(where)
         except zipfile.BadZipFile:
             raise SystemDescriptionError(f"{archive}: not an SSP archive (not a zip file)") from None
+        # bounded, no link, no absolute or climbing entry; a failed fill is removed
+        cache.extract(archive, where, error=SystemDescriptionError)
 
     return cache.directory("ssp", f"{archive.stem}-{digest}", fill,
                            complete=lambda path: (path / SSD_IN_SSP).is_file())
