@@ -138,3 +138,17 @@ def test_an_fmu_error_after_a_signal_is_the_signals():
         blamed = interrupts.attribute(SimulationError("component 'car': fmi2DoStep returned fatal"))
     assert isinstance(blamed, interrupts.Interrupted) and blamed.signal_name == "SIGINT"
     assert interrupts.attribute(SimulationError("x")).args == ("x",)  # none received now
+
+
+def test_a_run_of_more_than_1e8_steps_says_how_many_before_it_starts(tmp_path):
+    d = tmp_path / "fmus"
+    ssd = faulty.system(tmp_path / "s.ssd", faulty.fmus(d))
+    proc = faulty.cosim_run(ssd, "--stop", "2e5", "--step", "1e-3", "--out", "r.csv",
+                            cwd=tmp_path)
+    first = proc.stderr.readline()
+    assert first.startswith("cosim: warning: system 's': 200,000,000 steps of 0.001 s to "
+                            "t = 200000 s, more than 1e+08"), first
+    assert faulty.wait_for(lambda: (tmp_path / "r.json").is_file())
+    proc.send_signal(signal.SIGINT)
+    code, _, err = faulty.finished(proc)
+    assert code == 130 and err.strip().splitlines()[-1].startswith("cosim: interrupted by SIGINT")

@@ -60,15 +60,16 @@ def test_a_crash_of_an_isolated_fmu_ends_the_run_naming_it(built, tmp_path, faul
 
 def test_a_hang_past_the_step_timeout_ends_the_run(built, tmp_path):
     ssd = faulty.system(tmp_path / "s.ssd", built, fault=3, t_fault=0.5)
-    proc = faulty.cosim_run(ssd, "--isolate", "all", "--step-timeout", "0.5", "--out",
+    # (a timeout of seconds: a loaded machine may keep a healthy FMU waiting 0.3 s)
+    proc = faulty.cosim_run(ssd, "--isolate", "all", "--step-timeout", "2", "--out",
                             "r.csv", cwd=tmp_path)
     code, _, err = faulty.finished(proc)
-    message = (f"component 'trouble': no answer to {STEP_AT_05} within 0.5 s "
+    message = (f"component 'trouble': no answer to {STEP_AT_05} within 2 s "
                "(--step-timeout); its process was killed")
     assert code == 3 and err.strip().splitlines()[-1] == f"cosim: error: {message}", err
     _ran_to_half_a_second(tmp_path / "r.csv")
     side = faulty.sidecar(tmp_path / "r.csv")
-    assert (side["status"], side["error"], side["step_timeout"]) == ("failed", message, 0.5)
+    assert (side["status"], side["error"], side["step_timeout"]) == ("failed", message, 2.0)
     assert sorted(side["isolated"]) == ["source", "trouble"]
 
 
@@ -118,8 +119,8 @@ def test_the_api_takes_isolate_and_step_timeout(built, tmp_path):
     from cosim.errors import SlaveLostError, SystemDescriptionError
 
     ssd = faulty.system(tmp_path / "s.ssd", built, fault=3, t_fault=0.05)
-    with pytest.raises(SlaveLostError, match="no answer to fmi2DoStep.* within 0.3 s"):
-        cosim.simulate(ssd, isolate=["trouble"], step_timeout=0.3)
+    with pytest.raises(SlaveLostError, match=r"no answer to fmi2DoStep.* within 2 s"):
+        cosim.simulate(ssd, isolate=["trouble"], step_timeout=2)
     with pytest.raises(SystemDescriptionError, match="a step timeout needs isolated FMUs"):
         cosim.simulate(ssd, step_timeout=0.3)
     with pytest.raises(SystemDescriptionError, match="isolate 'nope': no component 'nope' "
