@@ -249,13 +249,19 @@ def interrupted_cosim(where, argv, at_step=5, exc="SIGINT"):
             patch(getattr(sys.modules[entry.read_text().strip()], "QuarterCar"))
     FMU2Slave.instantiate = instantiate_and_patch
 
-    observe = observers.CsvRecorder.observe
+    observe, observe_block = observers.CsvRecorder.observe, observers.CsvRecorder.observe_block
 
     def observe_and_interrupt(self, t, values):
         if where == "master" and steps[0] >= at_step:
             signal.raise_signal(signal.SIGINT)
         return observe(self, t, values)
+
+    def observe_block_and_interrupt(self, times, rows):
+        if where == "master" and steps[0] >= at_step:
+            signal.raise_signal(signal.SIGINT)
+        return observe_block(self, times, rows)
     observers.CsvRecorder.observe = observe_and_interrupt
+    observers.CsvRecorder.observe_block = observe_block_and_interrupt
     try:
         return cli.main(argv)
     finally:

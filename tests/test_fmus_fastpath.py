@@ -269,12 +269,15 @@ def test_a_sigint_inside_a_units_python_is_the_masters_interrupt(tmp_path, shim_
     KeyboardInterrupt back to the host."""
     unit, passed, unit_status = _interrupted(tmp_path, shim_dir, where, loop)
     master, _, master_status = _interrupted(tmp_path, shim_dir, "master", loop)
-    assert passed == f"passed through: ['{method}: KeyboardInterrupt'] after 5 steps"
+    # cosim run's handler raises cosim.interrupts.Interrupted, a KeyboardInterrupt
+    assert passed == f"passed through: ['{method}: Interrupted'] after 5 steps"
     assert "fatal" not in unit.stderr and "Traceback" not in unit.stderr, unit.stderr
-    assert "interrupted" in master.stderr.splitlines()[-1], master.stderr
-    assert unit.returncode == master.returncode != 0
-    assert unit.stderr.splitlines()[-1] == master.stderr.splitlines()[-1]
-    assert unit_status == master_status
+    # the same ending either way (cosim.interrupts): one line naming the signal (and the
+    # time the run had reached, which differs), exit 130, the sidecar interrupted
+    ending = [p.stderr.splitlines()[-1].split(" at t = ")[0] for p in (unit, master)]
+    assert ending == ["cosim: interrupted by SIGINT"] * 2, (unit.stderr, master.stderr)
+    assert unit.returncode == master.returncode == 130
+    assert unit_status == master_status == "interrupted"
 
 
 def test_a_system_exit_inside_a_units_step_exits_the_host(tmp_path, shim_dir):
