@@ -189,15 +189,16 @@ def test_timing_slaves_count_the_fmi_calls_of_the_schedule():
     # tyre's inputs, get the tyre (F_tyre, defl_tyre: Real; contact: Boolean), set the
     # car's F_tyre, get the car's a_u (feedthrough of F_tyre): per step 2 SetReal,
     # 4 GetReal, 1 GetBoolean. Initialization runs the same sweep twice (in and after the
-    # initialization mode) and sets the SSD's parameters first: road kind (SetString),
-    # amplitude, t0, duration and the car's F_act (4 SetReal).
+    # initialization mode) and sets the SSD's parameters first, one batch per component
+    # and type: road kind (SetString), amplitude, t0 and duration (one SetReal), the
+    # car's F_act (one SetReal).
     out = run_fresh("tests.bench_tasks:instrumented", str(EXAMPLES / "quarter_car_passive.ssd"),
                     0.1, env={"COSIM_FASTLOOP": "0"})   # the Python loop: timing slaves
     assert out["inner_loop"] == "Python"
     calls = out["fmi_calls"]
     steps = 100
     assert calls["fmi2DoStep"] == 3 * steps
-    assert calls["fmi2SetReal"] == 2 * steps + 2 * 2 + 4
+    assert calls["fmi2SetReal"] == 2 * steps + 2 * 2 + 2
     assert calls["fmi2GetReal"] == 4 * steps + 2 * 4
     assert calls["fmi2GetBoolean"] == 1 * steps + 2 * 1
     assert calls["fmi2SetString"] == 1
