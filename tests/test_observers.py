@@ -156,3 +156,29 @@ def test_a_read_only_file_system_is_named_as_such(built, tmp_path):
     assert proc.returncode == 2, proc.stderr
     assert proc.stderr.strip().splitlines()[-1] == (
         f"cosim: error: cannot write {ro}/r.csv: {ro}: Read-only file system")
+
+
+def test_a_disk_that_fills_up_during_the_run_ends_the_csv_at_a_whole_row(built, tmp_path):
+    """A real full disk (a 64 KiB tmpfs in a mount namespace): the run ends in one line
+    naming the file and ENOSPC, exit 2; the CSV ends at the last whole row, and the
+    sidecar (the space the cut block held given back) says failed and counts them."""
+    if shutil.which("unshare") is None:
+        raise AssertionError("this test needs util-linux's unshare (a small mount)")
+    ssd = faulty.system(tmp_path / "s.ssd", built, stop=10.0)
+    small = tmp_path / "small"
+    small.mkdir()
+    run = (f"mount -t tmpfs -o size=64k none {small} && {sys.executable} -m cosim run "
+           f"{ssd} --out {small}/r.csv; echo \"exit $?\"; cat {small}/r.csv > {tmp_path}/r.csv;"
+           f" cat {small}/r.json > {tmp_path}/r.json")
+    proc = subprocess.run(["unshare", "-rm", "sh", "-c", run], capture_output=True, text=True,
+                          env=faulty.env(), cwd=ROOT, timeout=120)
+    assert proc.stdout.strip() == "exit 2", proc.stderr
+    assert proc.stderr.strip().splitlines()[-1] == (
+        f"cosim: error: cannot write {small}/r.csv: No space left on device"), proc.stderr
+    rows = faulty.rows(tmp_path / "r.csv")  # every one whole
+    t = np.array([r[0] for r in rows])
+    assert 100 < len(rows) < 10001
+    np.testing.assert_allclose(t, np.arange(len(rows)) * 1e-3, atol=1e-12)
+    side = faulty.sidecar(tmp_path / "r.csv")
+    assert (side["status"], side["rows"], side["last_time"]) == ("failed", len(rows), t[-1])
+    assert side["error"].endswith("No space left on device")
