@@ -204,4 +204,8 @@ def render(results):
         from .view import section
 
         parts.append(section(results["view"]))
+    if "reliability" in results:
+        from .reliability import section as reliability_section
+
+        parts.append(reliability_section(results["reliability"]))
     return "\n\n".join(parts) + "\n"

@@ -19,7 +19,8 @@ from pathlib import Path
 from benchmarks import measure, report
 from benchmarks.timing import ROOT, python_cmd, run_process
 
-SECTIONS = ("examples", "tools", "monolithic", "scaling", "profile", "view", "studies")
+SECTIONS = ("examples", "tools", "monolithic", "scaling", "profile", "view", "studies",
+            "reliability")
 #: seconds each measurement may take (sum ≈ 290 s at most; about 150 s on the reference machine)
 BUDGETS = {"example": 18.0, "tools": 55.0, "monolithic": 20.0, "scaling": 45.0,
            "profile": 30.0}
@@ -90,6 +91,10 @@ def run(out, only=SECTIONS, repeats=3, stop=20.0, scaling_stop=2.0, ns=(1, 4, 16
         from benchmarks import studies
 
         res["studies"] = studies.measure(study_cases, out)
+    if "reliability" in only:  # isolation, memory (64 cars x 60 s), set-up to 10k, signals
+        from benchmarks import reliability
+
+        res["reliability"] = reliability.measure(out)
     res["machine"]["load_end"] = "%.1f %.1f %.1f" % os.getloadavg()
     res["elapsed"] = time.perf_counter() - t0
     (out / "results.json").write_text(json.dumps(res, indent=1))

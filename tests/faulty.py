@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import subprocess
 import sys
 import time
@@ -82,4 +83,16 @@ def wait_for(predicate, timeout=60.0, every=0.02):
         if predicate():
             return True
         time.sleep(every)
+    return False
+
+
+def handles_sigterm(pid: int) -> bool:
+    """The process has put its SIGTERM handler in place (/proc: SigCgt), i.e. cosim's
+    main() runs: before that, the interpreter itself is starting."""
+    try:
+        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+            if line.startswith("SigCgt:"):
+                return bool(int(line.split()[1], 16) >> (signal.SIGTERM - 1) & 1)
+    except OSError:
+        return False
     return False

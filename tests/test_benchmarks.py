@@ -156,6 +156,52 @@ def test_bad_section_is_one_line_error(capsys):
     assert err.count("\n") == 0 and "'nope'" in err
 
 
+def test_the_reliability_section_renders_its_numbers_and_verdicts():
+    from benchmarks import reliability
+
+    res = {"isolation": {"stop": 2.0, "cases": {
+               "in process, C loop": {"n": 2, "wall_us": 40.0, "master_cpu_us": 38.0},
+               "actuator isolated": {"n": 2, "wall_us": 540.0, "master_cpu_us": 120.0}}},
+           "memory": {"cars": 64, "ratio": 1.2, "runs": {
+               "1": {"samples": 1001, "peak_rss_mb": 150.0, "csv_mb": 9.0, "wall": 3.0},
+               "60": {"samples": 60001, "peak_rss_mb": 180.0, "csv_mb": 540.0, "wall": 90.0}}},
+           "setup": {"rows": [
+               {"components": 1000, "connections": 900, "setup_s": 1.5, "setup_cpu_s": 1.0,
+                "peak_rss_mb": 200.0},
+               {"components": 10000, "connections": 9000, "setup_s": 25.0, "setup_cpu_s": 12.0,
+                "peak_rss_mb": 900.0}],
+               "per_component_us": [1500.0, 2500.0]},
+           "signals": {"runs": 10, "median_s": 0.08, "max_s": 0.15, "exit_codes": [130, 143],
+                       "stopped_median_s": 0.03, "stopped_max_s": 0.05,
+                       "where": {"start-up": {"median_s": 0.1, "max_s": 0.15, "n": 5,
+                                              "cpu_median_s": 0.05, "cpu_max_s": 0.07},
+                                 "run": {"median_s": 0.06, "max_s": 0.09, "n": 5,
+                                         "cpu_median_s": 0.04, "cpu_max_s": 0.05}},
+                       "ended": {"interrupted": 5, "in start-up": 5, "otherwise": 0}}}
+    text = reliability.section(res)
+    assert "| actuator isolated | 2 | 540 | 120 | +500 |" in text
+    assert "| 60 s | 60001 | 180 | 540 | 90.0 |" in text
+    assert "60 s against 1 s: 1.20× (target ≤ 2×: **met**)" in text
+    assert "| 10000 | 9000 | 25.0 | 12.0 | 2500 | 900 |" in text
+    assert ("10,000 components in 25.0 s of wall time, 12.0 s of CPU (target < 20 s: wall "
+            "**not met**, CPU **met**)") in text
+    assert ("in start-up (n = 5) median 100 ms, max 150 ms (CPU of the process meanwhile: "
+            "median 50 ms, max 70 ms); in run (n = 5) median 60 ms, max 90 ms (CPU of the "
+            "process meanwhile: median 40 ms, max 50 ms); max of all 150 ms. In the run, from the "
+            "signal to the sidecar's `interrupted` (the rows written, the run stopped): median "
+            "30 ms, max 50 ms (target ≤ 200 ms: **met**); ended 5 interrupted, 5 in start-up; "
+            "exit statuses 130, 143.") in text
+    res["memory"]["ratio"], res["signals"]["stopped_max_s"] = 2.5, 0.3
+    res["setup"]["rows"][1]["setup_s"] = 19.0
+    text = reliability.section(res)
+    assert "(target ≤ 2×: **not met**)" in text and "(target ≤ 200 ms: **not met**)" in text
+    assert "(target < 20 s: wall **met**, CPU **met**)" in text
+    machine = {k: "x" for k in ("cpu", "cores", "python", "numpy", "fmpy", "load_start",
+                                "load_end")}
+    whole = report.render({"machine": machine, "elapsed": 1.0, "reliability": res})
+    assert whole.count("## Reliability: isolation, memory, set-up, signals") == 1
+
+
 # -- runs with FMUs -----------------------------------------------------------------------
 
 @needs_fmus
@@ -282,3 +328,19 @@ def test_libcosim_runs_the_shared_export(tmp_path):
     assert abs(ours["car.z_s"][-1]) > 1e-3 and abs(ours["actuator.p"][-1] - 551356.0) > 1e3
     for c in cols:
         assert theirs["values"][c] == pytest.approx(ours[c][-1], rel=1e-9), c
+
+
+def test_the_reliability_parts_run_small(tmp_path, capsys):
+    """Two parts of benchmarks/reliability.py on small cases (the numbers are the
+    bench's; here: they run and count what they ran); a bad part is one line."""
+    from benchmarks import reliability
+
+    mem = reliability.memory(tmp_path, cars=2, stops=(0.2, 0.5))
+    assert [r["samples"] for r in mem["runs"].values()] == [201, 501]
+    assert mem["ratio"] > 0 and list(tmp_path.iterdir()) == []
+    st = reliability.setup(tmp_path, ns=(20,))
+    assert [(r["components"], r["connections"]) for r in st["rows"]] == [(20, 18)]
+    assert reliability.main(["--out", str(tmp_path), "--only", "memory,nope"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == ("benchmarks.reliability: part 'nope' is not one of isolation, memory, "
+                   "setup, signals")

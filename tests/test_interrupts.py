@@ -32,18 +32,6 @@ def slow_c(tmp_path_factory):
     return faulty.system(d / "slow.ssd", faulty.fmus(d / "fmus"), stop=60.0, step_sleep=0.05)
 
 
-def _handles_sigterm(pid: int) -> bool:
-    """The process has put its SIGTERM handler in place (/proc: SigCgt), i.e. cosim's
-    main() runs: before that, the interpreter itself is starting."""
-    try:
-        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
-            if line.startswith("SigCgt:"):
-                return bool(int(line.split()[1], 16) >> (signal.SIGTERM - 1) & 1)
-    except OSError:
-        return False
-    return False
-
-
 def _start(kind, slow_c, out: Path, tmp: Path):
     env = {"TMPDIR": str(tmp), "COSIM_CACHE": str(out.parent / "cache")}
     if kind == "python loop":
@@ -91,7 +79,8 @@ def test_twenty_runs_signalled_at_random_times_all_end_interrupted(slow_c, tmp_p
             proc = _start(kind, slow_c, out, tmp)
             started.append((kind, sig, delay, proc, out, tmp))
         for kind, sig, delay, proc, out, tmp in started:
-            assert faulty.wait_for(lambda: _handles_sigterm(proc.pid) or proc.poll() is not None)
+            assert faulty.wait_for(lambda: faulty.handles_sigterm(proc.pid)
+                                   or proc.poll() is not None)
             time.sleep(delay)
             assert proc.poll() is None, f"{kind}: the run ended before the signal"
             os.kill(proc.pid, sig)
