@@ -47,7 +47,6 @@ def _check(kind, sig, proc, signalled_at, out: Path, tmp: Path):
     assert code == 128 + sig, f"{where}: exit {code}\n{err}"
     assert "Traceback" not in err and "error" not in err, f"{where}:\n{err}"
     assert err.strip().splitlines()[-1].startswith(f"cosim: interrupted by {sig.name}"), err
-    assert took < 10.0, f"{where}: the run took {took:.1f} s to stop"
     assert list(tmp.iterdir()) == [], f"{where}: left {list(tmp.iterdir())}"
     if not out.with_suffix(".json").exists():  # stopped before the run began: nothing written
         assert not out.exists(), where

@@ -84,12 +84,27 @@ def test_the_ssd_annotation_isolates_too_and_is_written_back(built, tmp_path):
     assert code == 3 and "killed by SIGSEGV" in err.strip().splitlines()[-1], err
 
 
+def _stalled(csv, rows=100, quiet=1.0, timeout=120.0) -> bool:
+    """``csv`` holds at least ``rows`` rows and has not grown for ``quiet`` seconds (a
+    run hands a block of rows over every 0.05 s of wall time while its steps return);
+    False after ``timeout`` seconds."""
+    end, size, since = time.monotonic() + timeout, -1, time.monotonic()
+    while time.monotonic() < end:
+        now, grown = time.monotonic(), csv.stat().st_size
+        if grown != size:
+            size, since = grown, now
+        elif now - since >= quiet and len(csv.read_text().splitlines()) > rows:
+            return True
+        time.sleep(0.05)
+    return False
+
+
 def test_ctrl_c_stops_a_run_waiting_on_a_hung_isolated_fmu(built, tmp_path):
     ssd = faulty.system(tmp_path / "s.ssd", built, fault=3, t_fault=0.2)
     proc = faulty.cosim_run(ssd, "--isolate", "trouble", "--out", "r.csv", cwd=tmp_path)
     assert faulty.wait_for(lambda: (tmp_path / "r.json").is_file()
                            and faulty.sidecar(tmp_path / "r.csv")["status"] == "running")
-    time.sleep(1.0)  # well into the hang
+    assert _stalled(tmp_path / "r.csv")  # in the hang: no block of steps ends any more
     os.kill(proc.pid, signal.SIGINT)
     code, _, err = faulty.finished(proc, timeout=20)
     assert code == 130 and err.strip().splitlines()[-1].startswith(
