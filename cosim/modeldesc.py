@@ -5,8 +5,9 @@ A thin layer over :func:`fmpy.read_model_description` (as libcosim's
 the output → input direct-feedthrough dependencies of ``ModelStructure``, the unit
 definitions and the co-simulation capability flags; and, from the FMI 2.0 vendor
 annotations of the tool ``pneusim`` (docs/interfaces.md), where the FMU says its model
-holds: its largest communication step and the ranges of its variables, and which
-variables are results of a run. Metadata any FMU may declare, read generically.
+holds: its largest communication step and the ranges of its variables, which
+variables are results of a run (and words for their special values), the values a
+String parameter may take. Metadata any FMU may declare, read generically.
 """
 from __future__ import annotations
 
@@ -44,6 +45,19 @@ class Check:
         lo = "-inf" if self.min is None else f"{self.min:g}"
         hi = "inf" if self.max is None else f"{self.max:g}"
         return f"[{lo}, {hi}]"
+
+
+@dataclass(frozen=True)
+class Allowed:
+    """The only values a String variable takes (an ``Allowed`` annotation)."""
+
+    values: tuple[str, ...]
+    ignore_case: bool = False
+
+    def admits(self, value: str) -> bool:
+        if self.ignore_case:
+            return value.lower() in (v.lower() for v in self.values)
+        return value in self.values
 
 
 @dataclass(frozen=True)
@@ -91,6 +105,13 @@ class ModelDescription:
     max_step: MaxStep | None = None
     checks: dict[str, Check] = field(default_factory=dict)
     summary: tuple[str, ...] = ()
+    #: result variable -> {special value: its words} (``{-1.0: "never"}``)
+    labels: dict[str, dict[float, str]] = field(default_factory=dict)
+    #: String parameter -> the values it takes (an ``Allowed`` annotation)
+    allowed: dict[str, Allowed] = field(default_factory=dict)
+    #: unit name -> its FMI DisplayUnits, ``(name, factor, offset)``:
+    #: ``display = factor * value + offset``
+    display_units: dict[str, tuple[tuple[str, float, float], ...]] = field(default_factory=dict)
 
     def by_causality(self, causality: str) -> list[Variable]:
         return [v for v in self.variables.values() if v.causality == causality]
@@ -161,9 +182,12 @@ def _read(path: Path, _mtime: int) -> ModelDescription:
     }
     cs = md.coSimulation
     de = md.defaultExperiment
-    max_step, checks, summary = _vendor(path)
+    max_step, checks, summary, labels, allowed = _vendor(path)
     return ModelDescription(
-        max_step=max_step, checks=checks, summary=summary,
+        max_step=max_step, checks=checks, summary=summary, labels=labels, allowed=allowed,
+        display_units={u.name: tuple((d.name, float(d.factor), float(d.offset))
+                                     for d in u.displayUnits)
+                       for u in md.unitDefinitions if u.displayUnits},
         path=path, model_name=md.modelName, model_identifier=cs.modelIdentifier,
         guid=md.guid, fmi_version=md.fmiVersion, variables=variables,
         units={u.name: _unit(u) for u in md.unitDefinitions},
@@ -187,9 +211,9 @@ def _contents(path: Path, identifier: str) -> tuple[tuple[str, ...], bool]:
 
 
 def _vendor(path: Path):
-    """``(MaxStep | None, {variable: Check}, (result variables))`` of the FMU's
-    ``pneusim`` annotations; an FMU without them has none. A malformed annotation is the
-    FMU's error, in one line."""
+    """``(MaxStep | None, {variable: Check}, (result variables), {variable: {value:
+    words}}, {variable: Allowed})`` of the FMU's ``pneusim`` annotations; an FMU without
+    them has none. A malformed annotation is the FMU's error, in one line."""
     try:
         if path.is_dir():
             text = (path / "modelDescription.xml").read_bytes()
@@ -198,28 +222,40 @@ def _vendor(path: Path):
                 text = z.read("modelDescription.xml")
         root = ET.fromstring(text)
     except (OSError, KeyError, zipfile.BadZipFile, ET.ParseError):
-        return None, {}, ()     # fmpy has read it: nothing of ours to find
+        return None, {}, (), {}, {}     # fmpy has read it: nothing of ours to find
     tool = f"Tool[@name='{VENDOR_TOOL}']"
     try:
         node = root.find(f"VendorAnnotations/{tool}/MaxStep")
         max_step = None if node is None else MaxStep(float(node.get("value")),
                                                      node.get("reason", ""))
-        checks, summary = {}, []
+        checks, summary, labels, allowed = {}, [], {}, {}
         for sv in root.iterfind("ModelVariables/ScalarVariable"):
             ours = sv.find(f"Annotations/{tool}")
             if ours is None:
                 continue
+            name = sv.get("name")
             c = ours.find("Check")
             if c is not None:
-                checks[sv.get("name")] = Check(*(None if c.get(k) is None else float(c.get(k))
-                                                 for k in ("min", "max")), c.get("reason", ""))
-            if ours.find("Summary") is not None:
-                summary.append(sv.get("name"))
+                checks[name] = Check(*(None if c.get(k) is None else float(c.get(k))
+                                       for k in ("min", "max")), c.get("reason", ""))
+            s = ours.find("Summary")
+            if s is not None:
+                summary.append(name)
+                words = {float(x.get("value")): x.get("text", "")
+                         for x in s.iterfind("Label")}
+                if words:
+                    labels[name] = words
+            a = ours.find("Allowed")
+            if a is not None:
+                values = tuple(i.get("value") for i in a.iterfind("Item"))
+                if not values or None in values:
+                    raise ValueError(f"Allowed of {name!r} lists no values")
+                allowed[name] = Allowed(values, a.get("ignoreCase", "false") == "true")
     except (TypeError, ValueError) as exc:
         raise FmuLoadError(f"{path}: malformed {VENDOR_TOOL} annotation ({exc})") from None
     if max_step is not None and not max_step.value > 0:
         raise FmuLoadError(f"{path}: {VENDOR_TOOL} MaxStep must be > 0, got {max_step.value}")
-    return max_step, checks, tuple(summary)
+    return max_step, checks, tuple(summary), labels, allowed
 
 
 def _unit_name(v) -> str | None:

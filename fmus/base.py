@@ -228,6 +228,12 @@ class UnitSlave(Fmi2Slave):
         with ``MAX_STEP``, as the ``pneusim`` vendor annotations (docs/interfaces.md).
     SUMMARY : tuple of str
         Variables whose values at the end of a run are results of the run.
+    LABELS : dict
+        ``variable -> {value: text}``: words for special values of a SUMMARY variable
+        (``{-1.0: "never"}`` for a time that has not come).
+    ALLOWED : dict
+        ``variable -> (values, ignore_case)``: the only values a String parameter
+        takes, so that a master refuses another before any FMU starts.
     """
 
     VARIABLES: ClassVar[tuple[Variable, ...]] = ()
@@ -236,6 +242,8 @@ class UnitSlave(Fmi2Slave):
     MAX_STEP: ClassVar[Any] = None
     CHECKS: ClassVar[dict[str, tuple]] = {}
     SUMMARY: ClassVar[tuple[str, ...]] = ()
+    LABELS: ClassVar[dict[str, dict[float, str]]] = {}
+    ALLOWED: ClassVar[dict[str, tuple[tuple[str, ...], bool]]] = {}
     #: ``advance()`` uses what ``compute_outputs()`` sets, so pending outputs are
     #: computed before a step. Off by default: the master sets inputs after reading
     #: outputs every step, and recomputing outputs nobody reads cost ~10 µs a step.

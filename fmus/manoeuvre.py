@@ -28,6 +28,7 @@ class Manoeuvre(UnitSlave):
     VARIABLES = parameters_of(ManoeuvreParams, _META) + (
         output("a_y", "m/s2", "Lateral acceleration, positive toward the right"),
     )
+    ALLOWED = {"kind": (KINDS, False)}
 
     def build(self):
         try:

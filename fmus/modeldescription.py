@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import xml.etree.ElementTree as ET
 
+from models.units import free_air_l_per_min
+
 # SI base-unit exponents of every unit our variables use (FMI 2.0 §2.2.2).
 UNIT_DEFINITIONS = {
     "1": {},
@@ -55,6 +57,13 @@ UNIT_DEFINITIONS = {
 }
 _BASE_ORDER = ("kg", "m", "s", "A", "K", "mol", "cd", "rad", "factor")
 
+#: FMI 2.0 DisplayUnits (``value_display = factor * value``) of a unit: how a tool may
+#: show its values. An air mass flow also as the volume flow of free air (1.013 bar,
+#: 20 °C) in which compressors are rated (:func:`models.units.free_air_l_per_min`).
+DISPLAY_UNITS = {
+    "kg/s": (("g/s", 1000.0), ("L/min", free_air_l_per_min(1.0))),
+}
+
 #: CoSimulation capability flags, true of every UnitSlave (see fmus/base.py).
 COSIMULATION_FLAGS = {
     # PythonFMU needs a Python interpreter with numpy and scipy on the host.
@@ -92,9 +101,11 @@ def _fmt(value, type_):
 
 
 def _annotations(parent, v, cls):
-    """The ``pneusim`` annotations of variable ``v``: its check range, if a result."""
+    """The ``pneusim`` annotations of variable ``v``: its check range, if a result (and
+    the words for its special values), the values a String parameter may take."""
     check, summary = cls.CHECKS.get(v.name), v.name in cls.SUMMARY
-    if check is None and not summary:
+    allowed = cls.ALLOWED.get(v.name)
+    if check is None and not summary and allowed is None:
         return
     tool = ET.SubElement(ET.SubElement(parent, "Annotations"), "Tool", {"name": TOOL})
     if check is not None:
@@ -102,7 +113,14 @@ def _annotations(parent, v, cls):
         attrib = {k: repr(float(x)) for k, x in (("min", lo), ("max", hi)) if x is not None}
         ET.SubElement(tool, "Check", {**attrib, "reason": why})
     if summary:
-        ET.SubElement(tool, "Summary")
+        node = ET.SubElement(tool, "Summary")
+        for value, text in cls.LABELS.get(v.name, {}).items():
+            ET.SubElement(node, "Label", {"value": repr(float(value)), "text": text})
+    if allowed is not None:
+        values, ignore_case = allowed
+        node = ET.SubElement(tool, "Allowed", {"ignoreCase": "true"} if ignore_case else {})
+        for value in values:
+            ET.SubElement(node, "Item", {"value": value})
 
 
 def _vendor_annotations(parent, cls):
@@ -146,6 +164,8 @@ def _unit_definitions(parent, variables):
         unit = ET.SubElement(defs, "Unit", {"name": name})
         ET.SubElement(unit, "BaseUnit", {k: (repr(exps[k]) if k == "factor" else str(exps[k]))
                                          for k in _BASE_ORDER if k in exps})
+        for display, factor in DISPLAY_UNITS.get(name, ()):
+            ET.SubElement(unit, "DisplayUnit", {"name": display, "factor": repr(float(factor))})
 
 
 def _model_structure(parent, variables):
@@ -206,9 +226,14 @@ def model_description(cls, model_identifier, guid, generation_tool="pneusim fmus
                                               "stepSize": repr(float(step))})
     _vendor_annotations(root, cls)
     names = {v.name for v in cls.VARIABLES}
-    unknown = sorted((set(cls.CHECKS) | set(cls.SUMMARY)) - names)
+    unknown = sorted((set(cls.CHECKS) | set(cls.SUMMARY) | set(cls.ALLOWED)
+                      | set(cls.LABELS)) - names)
     if unknown:
-        raise KeyError(f"{cls.__name__}: CHECKS/SUMMARY name no variable: {unknown}")
+        raise KeyError(f"{cls.__name__}: CHECKS/SUMMARY/ALLOWED/LABELS name no variable: "
+                       f"{unknown}")
+    if set(cls.LABELS) - set(cls.SUMMARY):
+        raise KeyError(f"{cls.__name__}: LABELS of variables not in SUMMARY: "
+                       f"{sorted(set(cls.LABELS) - set(cls.SUMMARY))}")
     mv = ET.SubElement(root, "ModelVariables")
     for vr, v in enumerate(cls.VARIABLES):
         _scalar_variable(mv, v, vr, cls)

@@ -51,6 +51,7 @@ class Reservoir(UnitSlave):
     CHECKS = {"supply_low": (None, 0.0, "supply below the chambers' bias pressure p_min: "
                              "the actuators cannot hold their preload")}
     SUMMARY = ("m_used", "m_dot_mean", "m_dot_peak", "m_dot_needed", "t_supply_low")
+    LABELS = {"t_supply_low": {-1.0: "never"}}
 
     def build(self):
         self.model = ReservoirModel(params_from(self, ReservoirParams))

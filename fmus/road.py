@@ -1,5 +1,5 @@
 """Road unit: road height and rate from time, selected by parameters (``models.road``)."""
-from models.road import KINDS, Road as RoadModel, RoadParams
+from models.road import ISO_CLASSES, KINDS, Road as RoadModel, RoadParams
 from fmus.base import UnitError, UnitSlave, output, parameters_of, params_from
 
 _META = {
@@ -33,6 +33,7 @@ class Road(UnitSlave):
         output("z_r", "m", "Road height under the wheel, up"),
         output("v_r", "m/s", "Road height rate (exact derivative of z_r)"),
     )
+    ALLOWED = {"kind": (KINDS, False), "iso_class": (tuple(ISO_CLASSES), True)}
 
     def build(self):
         try:

@@ -40,9 +40,36 @@ def test_annotations_of_the_tool_are_read(tmp_path):
     assert str(md.checks["T"]) == "[200, 400.5]" and md.summary == ("T",)
 
 
+def test_labels_allowed_values_and_display_units_are_read(tmp_path):
+    var = ('<Annotations><Tool name="pneusim"><Summary><Label value="-1" text="never"/>'
+           '</Summary><Allowed ignoreCase="true"><Item value="A"/><Item value="b"/>'
+           '</Allowed></Tool></Annotations>')
+    md = modeldesc.read(_fmu(tmp_path / "e.fmu", var=var))
+    assert md.labels == {"T": {-1.0: "never"}}
+    allowed = md.allowed["T"]
+    assert allowed.values == ("A", "b") and allowed.admits("a") and allowed.admits("B")
+    assert not allowed.admits("c")
+    assert not modeldesc.Allowed(("A",)).admits("a")           # case counts by default
+
+
+def test_our_fmus_declare_display_units_and_allowed_values():
+    """The reservoir's mass flows also in g/s and in L/min of free air (1.013 bar,
+    20 °C: 60e3 * 287 * 293.15 / 101300 L/min per kg/s); the road's kinds."""
+    fmus = ROOT / "build" / "fmus"
+    md = modeldesc.read(fmus / "Reservoir.fmu")
+    assert dict((n, f) for n, f, _ in md.display_units["kg/s"]) == {
+        "g/s": 1000.0, "L/min": pytest.approx(60e3 * 287.0 * 293.15 / 101300.0, rel=1e-12)}
+    assert md.labels == {"t_supply_low": {-1.0: "never"}}
+    road = modeldesc.read(fmus / "Road.fmu")
+    assert road.allowed["kind"].values == ("none", "impulse", "step", "pulse", "bump",
+                                           "sweep", "iso8608")
+    assert road.allowed["iso_class"].ignore_case and road.allowed["iso_class"].admits("c")
+
+
 def test_an_fmu_without_them_has_none(tmp_path):
     md = modeldesc.read(_fmu(tmp_path / "b.fmu"))
     assert md.max_step is None and md.checks == {} and md.summary == ()
+    assert md.labels == {} and md.allowed == {} and md.display_units == {}
     one_sided = ('<Annotations><Tool name="pneusim"><Check max="0"/></Tool></Annotations>')
     md = modeldesc.read(_fmu(tmp_path / "c.fmu", var=one_sided))
     assert md.checks["T"] == modeldesc.Check(None, 0.0, "")
