@@ -2,6 +2,7 @@
 and a :class:`~cosim.resolve.CheckReport` with the capabilities the algorithm needs."""
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 from . import modeldesc
@@ -20,13 +21,15 @@ def info_text(path: str | Path) -> str:
              f"  start {system.start_time:g} s, stop {_opt(system.stop_time)} s, "
              f"base step {_opt(system.step)} s", "components:"]
     for c in system.components.values():
-        params = ", ".join(f"{k}={v!r}" for k, v in c.parameters.items())
+        params = ", ".join(f"{k}={_value(v)}" for k, v in c.parameters.items())
         lines.append(f"  {c.name:<14} {c.source}  rate {c.rate}" + (f"  [{params}]" if params else ""))
     lines.append("connections:")
     for conn in system.connections:
         extra = []
         if conn.transformation is not None:
-            extra.append(f"x {conn.transformation.factor:g} {conn.transformation.offset:+g}")
+            lt = conn.transformation
+            extra.append(f"x {number(lt.factor)} {'-' if lt.offset < 0 else '+'}"
+                         f"{number(abs(lt.offset))}")
         if conn.suppress_unit_conversion:
             extra.append("no unit conversion")
         lines.append(f"  {conn}" + (f"  ({', '.join(extra)})" if extra else ""))
@@ -43,12 +46,15 @@ def _fmu_info(md) -> str:
     lines.append(f"  {'variable':<24} {'causality':<20} {'type':<8} {'unit':<8} start")
     for v in sorted(md.variables.values(), key=lambda v: (v.causality, v.name)):
         lines.append(f"  {v.name:<24} {v.causality:<20} {v.type:<8} {v.unit or '-':<8} "
-                     f"{'-' if v.start is None else v.start}")
+                     f"{'-' if v.start is None else _value(v.start, quote=False)}")
     if md.checks:
         lines.append("  where the model holds:")
         lines += [f"    {name} in {c}: outside, {c.reason}" for name, c in md.checks.items()]
     if md.summary:
         lines.append(f"  results of a run: {', '.join(md.summary)}")
+    for name, allowed in md.allowed.items():
+        lines.append(f"  {name} takes: {', '.join(allowed.values)}"
+                     + (" (any case)" if allowed.ignore_case else ""))
     return "\n".join(lines)
 
 
@@ -86,6 +92,32 @@ def _capabilities(report: CheckReport) -> list[str]:
                  "of their feedthrough outputs; no step is redone, so canGetAndSetFMUstate "
                  "is not needed")
     return lines
+
+
+def number(x, digits: int = 15) -> str:
+    """``x`` as a person reads it: ``digits`` significant digits (15, what a double
+    holds, so ``25800.3`` and not ``25800.300000000003``), fixed notation from 1e-4 to
+    1e9 (``20129``, ``0.0165``), else ``%g`` (``1e-07``); no trailing zeros. For text
+    only: a file that must give the value back writes ``repr``."""
+    if x is None:
+        return "-"
+    if isinstance(x, bool) or not isinstance(x, (int, float)):
+        return str(x)
+    x = float(x)
+    if not math.isfinite(x) or x == 0 or not 1e-4 <= abs(x) < 1e9:
+        return f"{x:.{digits}g}"
+    decimals = max(0, digits - 1 - math.floor(math.log10(abs(x))))
+    text = f"{x:.{decimals}f}"
+    return text.rstrip("0").rstrip(".") if "." in text else text
+
+
+def _value(v, quote: bool = True) -> str:
+    """A parameter's value as ``cosim info`` prints it: a number by :func:`number`."""
+    if isinstance(v, float):
+        return number(v)
+    if isinstance(v, str) and not quote:
+        return v
+    return repr(v)
 
 
 def _yn(flag: bool) -> str:
