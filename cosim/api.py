@@ -26,8 +26,9 @@ from . import __version__, cache, interrupts, native
 from .algorithm import FixedStepAlgorithm
 from .errors import CosimError, FmuLoadError, SystemDescriptionError, UsageError
 from .execution import Execution
+from .guards import Guards, step_limits, warning_text, watched
 from .messages import MessageLog
-from .observers import CsvRecorder, MemoryRecorder, ProgressBar
+from .observers import CsvRecorder, MemoryRecorder, ProgressBar, Subset
 from .system import BindingSource, System, split_name
 
 
@@ -113,7 +114,7 @@ def save(system: System | str | Path, path: str | Path) -> Path:
 def simulate(system_or_path, stop=None, step=None, params=None, record=None,
              algorithm="gauss-seidel", out=None, progress=False, *, start=None,
              observers=(), rtol=1e-10, atol=1e-12, max_iter=100, memory=None,
-             isolate=None, step_timeout=None) -> Results:
+             isolate=None, step_timeout=None, strict=False) -> Results:
     """Run a system with the fixed-step master and return its results.
 
     Parameters
@@ -147,6 +148,14 @@ def simulate(system_or_path, stop=None, step=None, params=None, record=None,
         Seconds of wall time an isolated FMU may take to answer a call (a step); past
         it, its process is killed and the run fails naming it. Needs isolated
         components: an FMU in the master's process cannot be stopped within a call.
+    strict : bool
+        Refuse to run a component at a step above the largest its FMU declares
+        (:func:`cosim.guards.step_limits`); else it is a warning.
+
+    Where the FMUs declare it (the ``pneusim`` annotations, :mod:`cosim.guards`), the
+    run also watches their variables' ranges and keeps their declared results:
+    ``Results.meta["warnings"]`` and ``["summary"]`` (in the sidecar too), and each
+    excursion out of a range is a :class:`CosimWarning` at the end of the run.
 
     Called from the main thread, a SIGINT or SIGTERM stops the run as
     :class:`cosim.interrupts.Interrupted` (a KeyboardInterrupt), the CSV and the
@@ -165,7 +174,7 @@ def simulate(system_or_path, stop=None, step=None, params=None, record=None,
             return _simulate(system_or_path, stop, step, params, record, algorithm, csv,
                              progress, start, observers, (rtol, atol, max_iter),
                              out is None if memory is None else memory, log,
-                             (isolate, step_timeout))
+                             (isolate, step_timeout), strict)
         except BaseException as exc:
             error = interrupts.attribute(exc)  # start-up cut short by a signal: the signal's
             if error is exc:
@@ -177,7 +186,7 @@ def simulate(system_or_path, stop=None, step=None, params=None, record=None,
 
 
 def _simulate(system_or_path, stop, step, params, record, algorithm, csv, progress, start,
-              observers, tolerances, keep, log, isolation) -> Results:
+              observers, tolerances, keep, log, isolation, strict=False) -> Results:
     from .resolve import resolve, variable_step_needs
 
     system = (system_or_path if isinstance(system_or_path, System)
@@ -198,10 +207,18 @@ def _simulate(system_or_path, stop, step, params, record, algorithm, csv, progre
     report = resolve(system, algorithm)  # again: the overrides count as bindings
     report.raise_if_errors()
     models = report.models
-    for w in report.warnings + variable_step_needs(system, models, start, stop, step):
+    limits = step_limits(system, models, step)
+    if strict and limits:
+        raise SystemDescriptionError(f"strict: {limits[0]}")
+    for w in report.warnings + variable_step_needs(system, models, start, stop, step) + limits:
         warnings.warn(w, CosimWarning, stacklevel=3)
     parameters = {name: dict(comp.parameters) for name, comp in system.components.items()}
     recorded = _record_list(record, models)
+    shown = None  # the user's columns, if the guards need more recorded
+    if recorded is not None:
+        extra = watched(models, [f"{c}.{v}" for c, v in recorded])
+        if extra:
+            shown, recorded = len(recorded), recorded + extra
     isolated, timeout = _isolation(system, *isolation)
     overrides = {name: system.components[c].parameters[v]
                  for name, (c, v) in ((n, split_name(n)) for n in params)}
@@ -212,18 +229,57 @@ def _simulate(system_or_path, stop, step, params, record, algorithm, csv, progre
     mine = [o for o in (memory, csv) if o is not None]
     if progress:
         mine.append(ProgressBar(stop, start))
+    users = [*mine, *observers]
+    if shown is not None:
+        users = [Subset(o, shown) for o in users]
+    guards = Guards(models)
     rtol, atol, max_iter = tolerances
     with _Slaves(system, models, log, isolated, timeout) as slaves:
         alg = FixedStepAlgorithm(slaves, models, report.connections, step,
                                  rates={n: c.rate for n, c in system.components.items()},
                                  algorithm=algorithm, record=recorded,
                                  rtol=rtol, atol=atol, max_iter=max_iter)
-        Execution(alg, [*mine, *observers], meta).run(start, stop, parameters)
-    units = {"time": "s", **alg.units}
+        Execution(alg, [guards, *users], meta).run(start, stop, parameters)
+    for w in guards.warnings:
+        warnings.warn(warning_text(w), CosimWarning, stacklevel=3)
+    columns = alg.columns if shown is None else alg.columns[:shown]
+    units = {"time": "s", **{c: alg.units[c] for c in columns if c in alg.units}}
     if memory is not None:
         return Results(memory.data, units, meta)
-    return Results(None, units, meta, csv=csv.path, columns=alg.columns, samples=csv.rows,
+    return Results(None, units, meta, csv=csv.path, columns=columns, samples=csv.rows,
                    last_time=csv.last_time)
+
+
+def check(system_or_path, step=None, params=None, algorithm="gauss-seidel", *,
+          strict=False):
+    """Check a system against its FMUs as :func:`simulate` would run it, without
+    running it: the :class:`~cosim.resolve.CheckReport` of ``cosim check``.
+
+    ``params`` are applied as :func:`simulate` applies them (a value the FMU does not
+    take is an error of the report, or raised here if it names no variable); a
+    component stepped above the largest step its FMU declares (at ``step``, default
+    the system's) is a warning of the report, a :class:`CosimWarning` too, or with
+    ``strict`` an error.
+    """
+    from .resolve import resolve
+
+    system = load(system_or_path) if isinstance(system_or_path, (str, Path)) else \
+        copy.deepcopy(system_or_path)
+    params = _param_dict(params)
+    if params:
+        first = resolve(system, algorithm)
+        if not first.ok:
+            return first
+        _apply_params(system, params)
+    report = resolve(system, algorithm)
+    step = system.step if step is None else float(step)
+    for text in step_limits(system, report.models, step):
+        if strict:
+            report.error(SystemDescriptionError(f"strict: {text}"))
+        else:
+            report.warnings.append(text)
+            warnings.warn(text, CosimWarning, stacklevel=2)
+    return report
 
 
 class Simulator:
@@ -429,6 +485,9 @@ def _typed(variable, value, name):
     try:
         if variable.type == "Real":
             return float(value)
+        if variable.type == "Enumeration" and isinstance(value, str) \
+                and value.strip() in (variable.items or {}):
+            return variable.items[value.strip()]  # an item by its name
         if variable.type in ("Integer", "Enumeration"):
             if isinstance(value, str):
                 value = float(value)
@@ -592,4 +651,5 @@ class _Slaves:
         return False
 
 
-__all__ = ["Results", "Simulator", "load", "save", "simulate", "CosimWarning", "CosimError"]
+__all__ = ["Results", "Simulator", "check", "load", "save", "simulate", "CosimWarning",
+           "CosimError"]

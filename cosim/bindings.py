@@ -150,7 +150,21 @@ def _bound_value(comp: Component, name: str, var, md, system: System):
         value = lt.factor * value + lt.offset
         comp.parameter_sources[name] = dataclasses.replace(source, transformation=None)
     _check_number(comp.name, var, value)
+    _check_allowed(comp.name, var, value, md)
     return value
+
+
+def _check_allowed(component: str, var, value, md) -> None:
+    """Refuse a String value the FMU does not take, where it lists those it does (an
+    ``Allowed`` annotation, :mod:`cosim.modeldesc`), with them and the closest."""
+    allowed = md.allowed.get(var.name)
+    if allowed is None or not isinstance(value, str) or allowed.admits(value):
+        return
+    close = difflib.get_close_matches(value, list(allowed.values), n=3, cutoff=0.6)
+    hint = f"; closest: {', '.join(map(repr, close))}" if close else ""
+    raise SystemDescriptionError(
+        f"{component}.{var.name} = {value!r} is not one of the values FMU {md.path.name} "
+        f"takes: {', '.join(allowed.values)}{hint}")
 
 
 def _item_value(component: str, var, item: str) -> int:

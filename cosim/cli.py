@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import re
 import sys
 import warnings
 from pathlib import Path
@@ -24,8 +25,17 @@ from .errors import CosimError, SystemDescriptionError, check_writable
 
 
 class _Parser(argparse.ArgumentParser):
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        # a value like -1e-3 is a (negative) number, not an option: argparse's own
+        # pattern knows only -1 and -1.5, and would say "expected one argument"
+        self._negative_number_matcher = _NEGATIVE_NUMBER
+
     def error(self, message):  # argparse's own usage errors: also one line, status 2
         raise SystemExit(_fail(message))
+
+
+_NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-(inf|nan)$", re.I)
 
 
 def _fail(message: str) -> int:
@@ -33,14 +43,21 @@ def _fail(message: str) -> int:
     return 2
 
 
-def _positive(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not value > 0 or not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"{text!r} must be a positive number")
-    return value
+def _positive(what: str):
+    """The type of an option that takes a positive, finite number: ``what`` names it
+    in the refusal (``step must be positive, not -0.001``)."""
+
+    def positive(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+        if not value > 0 or not math.isfinite(value):
+            raise argparse.ArgumentTypeError(f"{what} must be positive, not {text}")
+        return value
+
+    positive.__name__ = what  # argparse names the type in some messages
+    return positive
 
 
 def _param(text: str) -> tuple[str, str]:
@@ -56,11 +73,9 @@ def _parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
     run = sub.add_parser("run", help="run a system (.ssd or .ssp)")
     run.add_argument("system")
-    run.add_argument("--stop", type=_positive, help="stop time (s)")
-    run.add_argument("--step", type=_positive, help="base communication step (s)")
+    _experiment(run)
+    run.add_argument("--stop", type=_positive("stop time"), help="stop time (s)")
     run.add_argument("--out", help="CSV file (a JSON sidecar is written next to it)")
-    run.add_argument("--param", type=_param, action="append", default=[],
-                     metavar="COMPONENT.VAR=VALUE")
     run.add_argument("--record", action="append", metavar="COMPONENT.VAR")
     run.add_argument("--algorithm", choices=ALGORITHMS, default=ALGORITHMS[0])
     run.add_argument("--plot", help="PNG of the recorded variables (grouped by unit, at "
@@ -77,6 +92,7 @@ def _parser() -> argparse.ArgumentParser:
     info.add_argument("path")
     check = sub.add_parser("check", help="check a system against its FMUs")
     check.add_argument("system")
+    _experiment(check)
     check.add_argument("--algorithm", choices=ALGORITHMS, default=ALGORITHMS[0])
     export = sub.add_parser("export", help="write a system as an .ssp with its FMUs")
     export.add_argument("system")
@@ -97,6 +113,15 @@ def _parser() -> argparse.ArgumentParser:
     study.add_argument("--plot", nargs="?", const="", metavar="PNG",
                        help="a figure of the results (default: beside the table)")
     return p
+
+
+def _experiment(p) -> None:
+    """What ``run`` and ``check`` both take: the step, parameter overrides, --strict."""
+    p.add_argument("--step", type=_positive("step"), help="base communication step (s)")
+    p.add_argument("--param", type=_param, action="append", default=[],
+                   metavar="COMPONENT.VAR=VALUE")
+    p.add_argument("--strict", action="store_true",
+                   help="refuse a step larger than a component's FMU declares it holds at")
 
 
 def _count(text: str) -> int:
@@ -151,6 +176,8 @@ def _show_warning(message, category, filename, lineno, file=None, line=None):
 
 def _run(args) -> int:
     from .api import simulate
+    from .guards import describe
+    from .text import number
 
     for path in (args.out, args.plot):  # before the run (simulate checks the sidecar)
         if path is not None:
@@ -161,9 +188,17 @@ def _run(args) -> int:
         raise SystemDescriptionError(f"--plot {args.plot}: expected a .png file")
     res = simulate(args.system, stop=args.stop, step=args.step, params=dict(args.param),
                    record=args.record, algorithm=args.algorithm, out=args.out,
-                   progress=True, isolate=args.isolate, step_timeout=args.step_timeout)
+                   progress=True, isolate=args.isolate, step_timeout=args.step_timeout,
+                   strict=args.strict)
+    outside = res.meta.get("warnings", [])
     print(f"{args.system}: {res.samples} samples to t = {res.last_time:.9g} s"
-          + (f", written to {args.out}" if args.out else ""))
+          + (f", written to {args.out}" if args.out else "")
+          + (f"; outside where the models hold: "
+             + ", ".join(f"{describe(w)} {number(w['duration'], 4)} s from t = "
+                         f"{number(w['first_time'], 6)} s" for w in outside)
+             if outside else ""))
+    for name, r in res.meta.get("summary", {}).items():
+        print(f"  {name} = {r['text']}" + (f"  ({r['description']})" if r["description"] else ""))
     if args.plot:
         from .plot import write as plot
 
@@ -192,11 +227,11 @@ def _info(args) -> int:
 
 
 def _check(args) -> int:
-    from .api import load
-    from .resolve import resolve
+    from .api import check
     from .text import check_text
 
-    report = resolve(load(args.system), args.algorithm)
+    report = check(args.system, step=args.step, params=dict(args.param),
+                   algorithm=args.algorithm, strict=args.strict)
     print(check_text(report))
     if not report.ok:
         print(f"cosim: error: {report.errors[0]}", file=sys.stderr)

@@ -43,6 +43,27 @@ class Observer:
         pass
 
 
+class Subset(Observer):
+    """Show ``observer`` only the first ``n`` columns of a run (the master records
+    more than the user asked for: what :class:`cosim.guards.Guards` watches)."""
+
+    def __init__(self, observer: Observer, n: int):
+        self.observer, self.n = observer, n
+
+    def start(self, columns, units, meta):
+        columns = list(columns)[:self.n]
+        self.observer.start(columns, {c: units[c] for c in columns if c in units}, meta)
+
+    def observe(self, t, values):
+        self.observer.observe(t, values[:self.n])
+
+    def observe_block(self, times, rows):
+        self.observer.observe_block(times, rows[:, :self.n])
+
+    def finish(self, error):
+        self.observer.finish(error)
+
+
 class CsvRecorder(Observer):
     """Write ``time`` and one column per variable AS THE RUN GOES, plus a JSON sidecar.
 
@@ -65,6 +86,8 @@ class CsvRecorder(Observer):
     ``failed`` (with ``error``) or ``interrupted`` (with ``signal``), with the number of
     ``rows`` written and the ``last_time``. It is written atomically (a temporary file
     renamed over it) and is valid JSON on every path: a non-finite number is null.
+    At the end it also holds what the observers before it added to ``meta`` when the
+    run ended (``warnings``, ``summary``): ``meta`` is kept by reference.
 
     A file that cannot be written (either of the two, or a parent directory; a full
     disk) raises :class:`~cosim.errors.OutputError` naming it.
@@ -146,8 +169,8 @@ class CsvRecorder(Observer):
         self.rows, self.last_time = 0, None
         self._write(",".join(["time", *columns]) + "\n")
         self._created = False  # written to: it stays, whatever happens now
-        self._meta = {"columns": {"time": "s", **{c: units.get(c, "") for c in columns}},
-                      **meta}
+        self._columns = {"time": "s", **{c: units.get(c, "") for c in columns}}
+        self._meta = meta  # by reference: what observers add at the end goes in too
         self._write_sidecar(status="running", pid=os.getpid())
 
     # + 0.0 makes a -0.0 (an FMU's -(0.0 * k), say) the 0.0 it means
@@ -214,7 +237,7 @@ class CsvRecorder(Observer):
         return {} if self.messages is None else {"messages": self.messages.summary()}
 
     def _write_sidecar(self, **extra):
-        write_json(self.sidecar, {**self._meta, **extra})
+        write_json(self.sidecar, {"columns": self._columns, **self._meta, **extra})
 
 
 def write_json(path: Path, obj) -> None:

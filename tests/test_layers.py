@@ -50,8 +50,9 @@ def test_the_check_sees_a_lazy_import(tmp_path):
 #: cosim's own modules in layers, top to bottom (docs/architecture.md): a module
 #: imports only modules of the layers below its own (view/ counts as one module)
 COSIM_LAYERS = (("__main__",), ("cli",), ("__init__",), ("studies",), ("view",), ("api",),
-                ("text", "plot"), ("resolve",), ("bindings",),
-                ("execution", "observers", "isolate"), ("algorithm",), ("fastloop",), ("executor",), ("plan",), ("graph", "slave"),
+                ("guards",), ("text", "plot"), ("resolve",), ("bindings",),
+                ("execution", "observers", "isolate"), ("algorithm",), ("fastloop",),
+                ("executor",), ("plan",), ("graph", "slave"),
                 ("native",), ("ssp",), ("sspwrite",), ("sspxml",), ("clib",),
                 ("modeldesc", "units", "cache", "figures"), ("system",),
                 ("errors", "interrupts", "messages"))
