@@ -32,8 +32,12 @@ fmus: $(FMUS)/.built
 thirdparty: $(STAMP)
 	$(PY) -m examples.thirdparty.build --out build/thirdparty
 
+# The report (with the air budget and where each run left its units' ranges), then
+# the guards of one run: the pneumatic quarter car asked for a 10 ms step.
 demo: fmus
 	$(VENV)/bin/pneusim paper --out out/paper
+	$(VENV)/bin/cosim run examples/quarter_car_pneumatic.ssd --step 0.01 --stop 1 \
+	  --out out/demo/coarse_step.csv
 
 # One BLAS thread per test worker: two workers on two cores, and OpenBLAS threads on
 # small matrices only contend (expm of 5x5 measured 4-100x slower under load).

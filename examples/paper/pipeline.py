@@ -150,4 +150,9 @@ def main(out_dir="out/paper", workers=2):
     page = write_document(path, path.with_suffix(".html"))  # the same report, interactive
     print(f"paper: wrote {path}, its figures and {page.name} in "
           f"{time.perf_counter() - t0 - wall:.0f} s more", flush=True)
+    air = {r.name: r for r in runs}.get("air_budget")
+    if air is not None:   # the reservoir's declared results (cosim.guards), as the run ends
+        print(f"paper: {air.label}:", flush=True)
+        for name, r in results["air_budget"].get("_summary", {}).items():
+            print(f"  {name} = {r['text']}  ({r['description']})", flush=True)
     return path

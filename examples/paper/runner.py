@@ -19,6 +19,7 @@ from typing import Callable
 
 import numpy as np
 
+from cosim import guards
 from cosim.errors import CosimError
 
 
@@ -75,11 +76,15 @@ def simulate_to_arrays(system, stop, step, params, record):
         units; ``"_wall"`` is the wall time of the simulation, s. A user error of the
         run (a ``CosimError``) comes back as ``{"_error": message}``.
     """
+    import warnings
+
     import cosim  # imported in the worker: the parent never loads an FMU
 
     t0 = time.perf_counter()
     try:
-        res = cosim.simulate(system, stop=stop, step=step, params=params, record=record)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", cosim.CosimWarning)
+            res = cosim.simulate(system, stop=stop, step=step, params=params, record=record)
     except CosimError as exc:
         # Returned, not raised: the error is the run's, not the worker's, and a user
         # error's class need not unpickle on the other side.
@@ -90,6 +95,14 @@ def simulate_to_arrays(system, stop, step, params, record):
         out["time"] = np.array(data[data.dtype.names[0]])
     out["_units"] = dict(getattr(res, "units", {}) or {})
     out["_wall"] = time.perf_counter() - t0
+    # where the run left the units' declared ranges, and their declared results
+    # (cosim.guards): said by the parent's log, not as warnings of a worker
+    out["_outside"] = list(res.meta.get("warnings", []))
+    out["_summary"] = dict(res.meta.get("summary", {}))
+    guarded = {guards.warning_text(w) for w in out["_outside"]}
+    out["_warnings"] = [str(w.message) for w in caught
+                        if issubclass(w.category, cosim.CosimWarning)
+                        and str(w.message) not in guarded]
     return out
 
 
@@ -144,12 +157,24 @@ def run_all(runs, workers=2, log=None):
                 done += 1
                 log(f"[{done:2d}/{len(runs)}] {r.label or r.name:<55s} "
                     f"{results[r.name]['_wall']:5.1f} s  (elapsed {time.perf_counter() - t_start:5.1f} s)")
+                for line in outside_lines(results[r.name]):
+                    log(line)
                 for child in [c for c in waiting if c.after == r.name]:
                     waiting.remove(child)
                     if child.prepare is not None:
                         child.prepare(results[r.name])
                     _submit(pool, child)
     return results
+
+
+def outside_lines(result, indent="        "):
+    """The log's lines of a run's warnings: the ranges its units left (one line: what,
+    for how long, from when) and any other warning of the master, one each."""
+    outside = result.get("_outside") or []
+    lines = [f"{indent}outside: " + "; ".join(
+        f"{guards.describe(w)} {w['duration']:.3g} s from t = {w['first_time']:.6g} s"
+        for w in outside)] if outside else []
+    return lines + [f"{indent}warning: {text}" for text in result.get("_warnings") or []]
 
 
 def ensure_dir(path):
