@@ -97,7 +97,8 @@ def _parser() -> argparse.ArgumentParser:
     export = sub.add_parser("export", help="write a system as an .ssp with its FMUs")
     export.add_argument("system")
     export.add_argument("--out", required=True)
-    view = sub.add_parser("view", help="an interactive HTML page of a result (.csv, .parquet, .md)")
+    view = sub.add_parser("view", help="an interactive HTML page of a result (.csv, .parquet, "
+                          ".md, or a report directory)")
     view.add_argument("result")
     view.add_argument("--out", help="the page (default: beside the result, .html)")
     view.add_argument("--open", action="store_true", help="open the page in a browser")

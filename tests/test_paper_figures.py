@@ -182,3 +182,40 @@ def test_air_budget_figure_and_sentence(written):
     assert f"falls below the chambers' bias pressure at {t_low:.1f} s" in flat
     assert f"draws {1e3 * DRAW:.1f} g/s while it is supplied, {DRAW / 0.008:.1f} times" in flat
     assert "12 s wall time" in flat                  # the wall time the CLI printed
+
+
+def test_the_viewer_reads_the_manifest_the_report_writes(written):
+    """The writer (examples.paper.figures.Recorder) and the reader (cosim view's report
+    page) keep the manifest contract of TEAM.md: each figure, panel and series has the
+    fields of the kinds it names, every key is an array of the npz, every figure is
+    drawn in place of its image; ``cosim view`` of the report's directory is the page."""
+    from cosim.view import document, view
+
+    text, manifest, _, out = written
+    figures, arrays = document.read_manifest(out)
+    assert [f["id"] for f in figures] == list(manifest)
+    pngs = set(re.findall(r"!\[[^\]]*\]\(([^)]+)\)", text))
+    for f in figures:
+        assert set(f) == {"id", "png", "title", "caption", "panels", "zoom"}
+        assert f["png"] in pngs and (out / f["png"]).is_file()
+        assert isinstance(f["title"], str) and isinstance(f["caption"], str)
+        assert f["zoom"] is None or (len(f["zoom"]) == 2 and f["zoom"][0] < f["zoom"][1])
+        assert f["panels"]
+        for p in f["panels"]:
+            assert set(p) == {"title", "xlabel", "ylabel", "xscale", "yscale", "xlim", "ylim",
+                              "series"}
+            assert p["xscale"] in ("linear", "log") and p["yscale"] in ("linear", "log")
+            for lim in (p["xlim"], p["ylim"]):
+                assert lim is None or (len(lim) == 2 and all(isinstance(v, float) for v in lim))
+            for s in p["series"]:
+                assert set(s) == {"label", "x", "y", "color", "linestyle"}
+                assert arrays[s["x"]].shape == arrays[s["y"]].shape
+                assert s["color"] is None or re.fullmatch(r"#[0-9a-f]{6}", s["color"])
+                assert s["linestyle"] in (None, "-", "--", ":", "-.", "none")
+        drawn = document.figure_data(f, arrays)
+        assert [len(q["series"]) for q in drawn["panels"]] == [len(p["series"]) for p in f["panels"]]
+    html = document.body_html(text, out, figures)
+    assert html.count('class="figure"') == len(figures)
+    page = view(out)
+    assert page == out / "report.html"
+    assert all(f'id="fig-{f["id"]}"' in page.read_text() for f in figures)

@@ -5,8 +5,8 @@
 - a study's results table (``STUDY.parquet`` with the ``pneusim.study`` metadata):
   :mod:`cosim.view.study`;
 - a markdown document with interactive figures from a figure manifest
-  (``figures.json`` + ``figdata.npz`` beside it, e.g. the paper's report):
-  :mod:`cosim.view.document`.
+  (``figures.json`` + ``figdata.npz`` beside it, e.g. the paper's report), or the
+  directory that holds it (``cosim view out/paper``): :mod:`cosim.view.document`.
 
 Each page works from disk without a server or a network: the browser makes no request
 but for the file itself.
@@ -26,8 +26,11 @@ def default_out(path) -> Path:
 
 def view(path, out=None) -> Path:
     """Write the page of the result ``path`` (by suffix: ``.csv``, ``.parquet``,
-    ``.md``) to ``out`` (default: beside it, ``.html``); return the page's path."""
+    ``.md``; a directory: the report in it, :func:`report_in`) to ``out`` (default:
+    beside it, ``.html``); return the page's path."""
     path = Path(path)
+    if path.is_dir():
+        path = report_in(path)
     out = Path(out) if out is not None else default_out(path)
     if out.resolve() == path.resolve():
         raise ResultError(f"{path}: the page would overwrite its result; give --out")
@@ -49,4 +52,18 @@ def view(path, out=None) -> Path:
                       f"or a report .md")
 
 
-__all__ = ["view", "default_out"]
+def report_in(directory) -> Path:
+    """The report of a report directory (``pneusim paper --out DIR``): its one ``.md``,
+    or ``report.md`` among several."""
+    directory = Path(directory)
+    docs = sorted(directory.glob("*.md"))
+    if len(docs) == 1:
+        return docs[0]
+    if directory / "report.md" in docs:
+        return directory / "report.md"
+    has = f"it holds {', '.join(p.name for p in docs)}" if docs else "it holds no .md"
+    raise ResultError(f"{directory}: a directory, and no report in it to show ({has}); "
+                      "give the .md")
+
+
+__all__ = ["view", "default_out", "report_in"]
