@@ -181,7 +181,7 @@ def result(md, var: str, value: float) -> dict:
     elif display:
         text = ", ".join(f"{_num(x, 4)} {n}" for n, x in display.items())
     else:
-        text = f"{_num(value, 4)} {unit}".rstrip()
+        text = f"{_num(value, 6)} {unit}".rstrip()
     return {"value": value, "unit": unit, "text": text, "display": display,
             "description": v.description or ""}
 
