@@ -13,8 +13,6 @@ read by :mod:`cosim.modeldesc`) ask of a master, for any FMU that declares them.
 """
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from .observers import Observer
@@ -161,10 +159,9 @@ class Guards(Observer):
     def finish(self, error):
         self.warnings = sorted((w.record() for w in self._watches if w.count),
                                key=lambda r: (r["first_time"], r["component"], r["variable"]))
-        self.summary = {}
-        for k, (name, _, md, var) in enumerate(self._results):
-            value = float(self._last[k]) if self._last is not None else math.nan
-            self.summary[name] = result(md, var, value)
+        self.summary = {}   # none without a sample (a run that failed in initialization)
+        for k, (name, _, md, var) in enumerate(self._results if self._last is not None else ()):
+            self.summary[name] = result(md, var, float(self._last[k]))
         self._meta["warnings"] = self.warnings
         self._meta["summary"] = self.summary
 
