@@ -217,7 +217,7 @@ def test_a_supply_below_the_bias_is_warned_of_and_timed(tmp_path):
     assert (p < P_MIN).any()
     t_low = meta["summary"]["reservoir.t_supply_low"]
     assert first_below - 1e-3 <= t_low["value"] <= first_below
-    assert t_low["text"] == f"{number(t_low['value'], 4)} s"
+    assert t_low["text"] == f"{number(t_low['value'], 6)} s"
     (w,) = [w for w in meta["warnings"] if w["variable"] == "supply_low"]
     assert w["first_time"] == first_below
     assert_warnings_match_the_samples(data, meta)
