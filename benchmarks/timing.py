@@ -95,7 +95,7 @@ def timing_slave_class(clock):
                          ("enter_initialization_mode", "fmi2EnterInitializationMode"),
                          ("exit_initialization_mode", "fmi2ExitInitializationMode"),
                          ("terminate", "fmi2Terminate"), ("free", "fmi2FreeInstance"),
-                         ("set_string", "fmi2SetString")):
+                         ("set_string", "fmi2SetString"), ("get_string", "fmi2GetString")):
         base = getattr(FmpySlave, method)
         setattr(TimingSlave, method,
                 (lambda base, name: lambda self, *a: _timed(clock, name, base)(self, *a))(base, name))

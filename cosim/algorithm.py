@@ -32,6 +32,7 @@ which equals the first to the last bit.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 from . import fastloop
 from . import plan as planmod
@@ -41,6 +42,20 @@ from .slave import Slave
 
 #: the master algorithms, the default first
 ALGORITHMS = ("gauss-seidel", "jacobi")
+
+
+class NotTaken(NamedTuple):
+    """A value set before initialization that the FMU does not hold after it."""
+
+    component: str
+    variable: str
+    wanted: object
+    actual: object
+
+    def __str__(self) -> str:
+        return (f"component {self.component!r}: {self.variable} was set to "
+                f"{self.wanted!r}, but the FMU holds {self.actual!r} after initialization "
+                "(it did not take the value)")
 
 
 class FixedStepAlgorithm:
@@ -88,14 +103,17 @@ class FixedStepAlgorithm:
         self.executor = executor_for(self.plan, fast)
         self.time = 0.0
         self.done = False
+        #: after :meth:`initialize`: the values read back, and those not taken
+        self.read_back, self.not_taken = {}, []
 
     # -- run -------------------------------------------------------------------------
     def initialize(self, start, stop, parameters=None):
         """Set up the experiment, set parameters, enter initialization, propagate in
-        dependency order, exit it. Parameters go after ``fmi2SetupExperiment``: some
-        exporters (20-sim) put every parameter back to its start value there.
+        dependency order, exit it; then read every parameter back (:attr:`read_back`).
 
-        ``parameters`` maps component -> {variable: typed value}. Called again after
+        ``parameters`` maps component -> {variable: typed value}. They are set after
+        ``fmi2SetupExperiment``, as fmpy and libcosim do: some exporters (20-sim) put
+        their parameters back to their start values there. Called again after
         :meth:`reset`, it starts the same run again.
         """
         if not stop > start:
@@ -121,7 +139,34 @@ class FixedStepAlgorithm:
             self._refuse_non_finite_inputs(f"; then {exc}")
             raise
         self._refuse_non_finite_inputs()
+        self._read_back(parameters or {})
         self.done = False
+
+    def _read_back(self, parameters):
+        """Read every value set back from its FMU after initialization (``fmi2Get*``):
+        :attr:`read_back` ``{component: {variable: value held}}`` and :attr:`not_taken`,
+        the :class:`NotTaken` where an FMU holds another value than it was given
+        (an FMU that resets or clamps what it is given, and says fmi2OK). An input that
+        is also connected is left out: its connection sets it at every step."""
+        connected = {c.end for c in self._connections}
+        self.read_back, self.not_taken = {}, []
+        for name, values in parameters.items():
+            md, slave, held = self.models[name], self.slaves[name], {}
+            for var, wanted in values.items():
+                if (name, var) in connected:
+                    continue
+                v = md.variables[var]
+                if v.type == "String":
+                    actual = slave.get_string([v.value_reference])[0]
+                else:
+                    batch = slave.batch(v.type, [v.value_reference])
+                    slave.get(batch)
+                    actual = batch.values[0].item()
+                    actual = bool(actual) if v.type == "Boolean" else actual
+                held[var] = actual
+                if actual != wanted:
+                    self.not_taken.append(NotTaken(name, var, wanted, actual))
+            self.read_back[name] = held
 
     def reset(self):
         """``fmi2Reset`` every slave, so that :meth:`initialize` can start a new run

@@ -24,7 +24,7 @@ import numpy as np
 
 from . import __version__, cache, interrupts, native
 from .algorithm import FixedStepAlgorithm
-from .errors import CosimError, FmuLoadError, SystemDescriptionError, UsageError
+from .errors import CosimError, CosimWarning, FmuLoadError, SystemDescriptionError, UsageError
 from .execution import Execution
 from .guards import Guards, step_limits, warning_text, watched
 from .messages import MessageLog
@@ -34,10 +34,6 @@ from .system import BindingSource, System, split_name
 
 #: a run of more steps than this says how many before it starts
 LONG_RUN = 1e8
-
-
-class CosimWarning(UserWarning):
-    """A questionable but runnable system (an unconnected input, an unknown parameter)."""
 
 
 class Results:
@@ -150,7 +146,9 @@ def simulate(system_or_path, stop=None, step=None, params=None, record=None,
         components: an FMU in the master's process cannot be stopped within a call.
     strict : bool
         Refuse to run a component at a step above the largest its FMU declares
-        (:func:`cosim.guards.step_limits`); else it is a warning.
+        (:func:`cosim.guards.step_limits`), and make a value an FMU did not take (it
+        holds another one when read back after initialization) an error; else each
+        is a warning.
 
     Where the FMUs declare it (the ``pneusim`` annotations, :mod:`cosim.guards`), the
     run also watches their variables' ranges and keeps their declared results:
@@ -239,7 +237,9 @@ def _simulate(system_or_path, stop, step, params, record, algorithm, csv, progre
                                  rates={n: c.rate for n, c in system.components.items()},
                                  algorithm=algorithm, record=recorded,
                                  rtol=rtol, atol=atol, max_iter=max_iter)
-        Execution(alg, [guards, *users], meta).run(start, stop, parameters)
+        execution = Execution(alg, [guards, *users], meta, strict=strict)
+        execution.run(start, stop, parameters)
+    meta = execution.meta  # with what the run added: parameters read back, warnings
     for w in guards.warnings:
         warnings.warn(warning_text(w), CosimWarning, stacklevel=3)
     columns = alg.columns if shown is None else alg.columns[:shown]
@@ -563,8 +563,12 @@ def _provenance(system, identity, models, start, stop, step, algorithm, paramete
     """The run's description for the CSV sidecar: what ran, with what, on what.
 
     ``parameters`` are those IN EFFECT, per component: the SSD's bindings merged with the
-    overrides, in the FMU variable's unit, exactly as set before initialization;
-    ``overrides`` are the ``params`` of the call (typed), a subset of them.
+    overrides, in the FMU variable's unit, as set before initialization; once the run
+    has read them back from the FMUs after initialization, what the FMUs hold
+    (``parameters_checked`` true; ``parameters_not_taken``: where that differs,
+    ``{component: {variable: {"wanted", "actual"}}}``, see
+    :meth:`cosim.execution.Execution.update_meta`). ``overrides`` are the ``params`` of
+    the call (typed), a subset of them.
     """
     return {
         "system": {"name": system.name, **identity},
@@ -572,6 +576,7 @@ def _provenance(system, identity, models, start, stop, step, algorithm, paramete
         "rates": {n: str(c.rate) for n, c in system.components.items()},
         "start": start, "stop": stop, "step": step, "algorithm": algorithm,
         "parameters": parameters,
+        "parameters_checked": False,
         "overrides": overrides,
         "versions": versions(),
     }

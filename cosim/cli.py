@@ -122,7 +122,8 @@ def _experiment(p) -> None:
     p.add_argument("--param", type=_param, action="append", default=[],
                    metavar="COMPONENT.VAR=VALUE")
     p.add_argument("--strict", action="store_true",
-                   help="refuse a step larger than a component's FMU declares it holds at")
+                   help="refuse a step larger than a component's FMU declares it holds "
+                   "at, and a parameter an FMU did not take")
 
 
 def _count(text: str) -> int:

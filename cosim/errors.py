@@ -79,6 +79,11 @@ class StudyError(CosimError):
     belongs to another study; the message names the file and the key."""
 
 
+class CosimWarning(UserWarning):
+    """A questionable but runnable system (an unconnected input, a value an FMU did
+    not take); the command line prints it as ``cosim: warning: ...``."""
+
+
 class UsageError(CosimError, TypeError):
     """A Python API call with an argument of the wrong kind (also a TypeError)."""
 

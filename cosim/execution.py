@@ -9,11 +9,12 @@ observers are told how the run ended before the error goes on to the caller. Wit
 from __future__ import annotations
 
 import time
+import warnings
 
 import numpy as np
 
 from . import interrupts
-from .errors import OutputError, SimulationError
+from .errors import CosimWarning, OutputError, SimulationError
 
 
 class Execution:
@@ -37,11 +38,14 @@ class Execution:
     #: the block's last step
     BLOCK_SECONDS = 0.05
 
-    def __init__(self, algorithm, observers=(), meta=None, *, free_slaves=True):
+    def __init__(self, algorithm, observers=(), meta=None, *, free_slaves=True,
+                 strict=False):
         self.algorithm = algorithm
         self.observers = list(observers)
         self.meta = dict(meta or {})
         self.free_slaves = free_slaves
+        #: a value an FMU did not take (read back after initialization) is an error
+        self.strict = strict
 
     def run(self, start: float, stop: float, parameters=None) -> None:
         """Run and observe; raise what ended the run early. A signal (SIGINT, SIGTERM)
@@ -57,6 +61,7 @@ class Execution:
                 obs.start(alg.columns, alg.units, self.meta)
                 started.append(obs)
             alg.initialize(start, stop, parameters)
+            self._parameters_read_back(alg)
             self._notify(alg.time, alg.sample(values))
             reached = alg.time
             # blocks of steps: the C loop of the algorithm runs a block in one call, and
@@ -82,6 +87,35 @@ class Execution:
             self._close(started, error)
         if error is not None:
             raise error
+
+    def _parameters_read_back(self, alg):
+        """What the FMUs hold of the values set, read back after initialization: into
+        the provenance (``parameters`` then lists what is held, ``parameters_checked``
+        says so, ``parameters_not_taken`` what was not), and a warning per value not
+        taken; with :attr:`strict`, the first is an error."""
+        if alg.not_taken and self.strict:
+            more = f" (and {len(alg.not_taken) - 1} more)" if len(alg.not_taken) > 1 else ""
+            raise SimulationError(f"{alg.not_taken[0]}{more}; --strict refuses it")
+        for miss in alg.not_taken:
+            warnings.warn(f"{miss}; --strict makes this an error", CosimWarning,
+                          stacklevel=3)
+        fields = {"parameters": alg.read_back, "parameters_checked": True}
+        if alg.not_taken:
+            not_taken = {}
+            for m in alg.not_taken:
+                not_taken.setdefault(m.component, {})[m.variable] = {"wanted": m.wanted,
+                                                                     "actual": m.actual}
+            fields["parameters_not_taken"] = not_taken
+        self.update_meta(fields)
+
+    def update_meta(self, fields: dict) -> None:
+        """Add ``fields`` to the run's provenance, and tell the observers that keep it
+        (``Observer.update_meta``: the CSV sidecar)."""
+        self.meta.update(fields)
+        for obs in self.observers:
+            update = getattr(obs, "update_meta", None)
+            if update is not None:
+                update(fields)
 
     def _notify(self, t, values):
         for obs in self.observers:

@@ -7,6 +7,8 @@ communication point (``values`` is reused by the caller: copy it to keep it) and
 samples after the first come in blocks, ``observe_block(times, rows)`` (row ``k`` the
 values at ``times[k]``; reused too), which :class:`Observer` passes on to ``observe``
 one sample at a time; an observer that can take a block at once overrides it.
+``update_meta(fields)`` adds to the provenance given at ``start`` what the run learns
+on the way (the parameters read back after initialization, ...).
 """
 from __future__ import annotations
 
@@ -39,6 +41,9 @@ class Observer:
         for t, values in zip(times, rows):
             self.observe(float(t), values)
 
+    def update_meta(self, fields: dict) -> None:
+        pass
+
     def finish(self, error: BaseException | None) -> None:
         pass
 
@@ -59,6 +64,9 @@ class Subset(Observer):
 
     def observe_block(self, times, rows):
         self.observer.observe_block(times, rows[:, :self.n])
+
+    def update_meta(self, fields):
+        self.observer.update_meta(fields)
 
     def finish(self, error):
         self.observer.finish(error)
@@ -235,6 +243,12 @@ class CsvRecorder(Observer):
 
     def _messages(self) -> dict:
         return {} if self.messages is None else {"messages": self.messages.summary()}
+
+    def update_meta(self, fields):
+        """Add ``fields`` to the sidecar, written again at once (still running)."""
+        self._meta.update(fields)
+        if self._fd is not None:
+            self._write_sidecar(status="running", pid=os.getpid())
 
     def _write_sidecar(self, **extra):
         write_json(self.sidecar, {"columns": self._columns, **self._meta, **extra})

@@ -296,6 +296,10 @@ def _warn_unconnected(system: System, report: CheckReport, sources: dict) -> Non
                 report.warnings.append(
                     f"input {name}.{var.name} is not connected and not set by a parameter "
                     f"binding; its start value {var.start} is used")
+            elif (name, var.name) in sources and var.name in params:
+                report.warnings.append(
+                    f"input {name}.{var.name} is bound to {params[var.name]!r} and also "
+                    f"connected ({sources[(name, var.name)]}): the connection sets it")
 
 
 # -- what a run needs of the FMUs, and the export ------------------------------------

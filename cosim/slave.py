@@ -193,6 +193,10 @@ class Slave(Protocol):
         """``fmi2SetString`` of value references ``vrs`` to the str ``values``."""
 
     @abstractmethod
+    def get_string(self, vrs) -> list[str]:
+        """``fmi2GetString`` of value references ``vrs``: their values as str (UTF-8)."""
+
+    @abstractmethod
     def do_step(self, t: float, h: float) -> None:
         """``fmi2DoStep(t, h, noSetFMUStatePriorToCurrentPoint=fmi2True)``: advance
         from communication point ``t`` by ``h`` (s). The error names ``h`` and ``t``."""
@@ -467,6 +471,20 @@ class FmpySlave(Slave):
 
     def set_string(self, vrs, values) -> None:
         self._call("fmi2SetString", self._fmu.setString, list(vrs), list(values))
+
+    def get_string(self, vrs) -> list[str]:
+        from fmpy.fmi1 import FMICallException
+
+        if self._fatal:
+            raise SimulationError(f"component {self.name!r}: fmi2GetString not called: the "
+                                  "instance returned fmi2Fatal before")
+        try:
+            values = self._fmu.getString(list(vrs))
+        except FMICallException as exc:
+            self._check(exc.status, "fmi2GetString")
+            raise
+        return [v.decode("utf-8", "replace") if isinstance(v, bytes) else str(v)
+                for v in values]
 
     def do_step(self, t: float, h: float) -> None:
         status = self._do_step(self._c, _double(t), _double(h), 1)

@@ -237,7 +237,8 @@ def test_timing_slaves_count_the_fmi_calls_of_the_schedule():
     # 4 GetReal, 1 GetBoolean. Initialization runs the same sweep twice (in and after the
     # initialization mode) and sets the SSD's parameters first, one batch per component
     # and type: road kind (SetString), amplitude, t0 and duration (one SetReal), the
-    # car's F_act (one SetReal).
+    # car's F_act (one SetReal), which it reads back after initialization (GetString,
+    # 4 GetReal).
     out = run_fresh("tests.bench_tasks:instrumented", str(EXAMPLES / "quarter_car_passive.ssd"),
                     0.1, env={"COSIM_FASTLOOP": "0"})   # the Python loop: timing slaves
     assert out["inner_loop"] == "Python"
@@ -245,9 +246,9 @@ def test_timing_slaves_count_the_fmi_calls_of_the_schedule():
     steps = 100
     assert calls["fmi2DoStep"] == 3 * steps
     assert calls["fmi2SetReal"] == 2 * steps + 2 * 2 + 2
-    assert calls["fmi2GetReal"] == 4 * steps + 2 * 4
+    assert calls["fmi2GetReal"] == 4 * steps + 2 * 4 + 4
     assert calls["fmi2GetBoolean"] == 1 * steps + 2 * 1
-    assert calls["fmi2SetString"] == 1
+    assert calls["fmi2SetString"] == calls["fmi2GetString"] == 1
     assert calls["fmi2Instantiate"] == 3
     assert out["samples"] == steps + 1
     # the report adds up what the clock holds: a time per call name that was counted,

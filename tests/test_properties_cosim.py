@@ -524,6 +524,9 @@ class _Slave(Slave):
     def set_string(self, vrs, values):
         pass
 
+    def get_string(self, vrs):
+        return [""] * len(vrs)
+
     def reset(self):
         self._time = None
 
