@@ -193,7 +193,10 @@ def _run(args) -> int:
                    progress=True, isolate=args.isolate, step_timeout=args.step_timeout,
                    strict=args.strict)
     outside = res.meta.get("warnings", [])
+    ended = res.meta.get("terminated_by")
     print(f"{args.system}: {res.samples} samples to t = {res.last_time:.9g} s"
+          + (f", ended by component {ended['component']!r} (fmi2Terminated after "
+             f"t = {ended['time']:.9g} s)" if ended else "")
           + (f", written to {args.out}" if args.out else "")
           + (f"; outside where the models hold: "
              + ", ".join(f"{describe(w)} {number(w['duration'], 4)} s from t = "

@@ -38,6 +38,33 @@ class SlaveLostError(SimulationError):
     exit_status = 3
 
 
+class ModelTerminated(SimulationError):
+    """A model ended the run, as FMI 2.0 (§4.2.3) lets a co-simulation slave do:
+    ``fmi2DoStep`` returned fmi2Discard and ``fmi2GetBooleanStatus(fmi2Terminated)``
+    says true. Not a failure: the run stops there with every sample made so far.
+
+    ``component`` ended it; ``time`` is its last completed communication point (the
+    step from there was not made); ``last_successful_time`` is how far the FMU says it
+    got within that step (``fmi2LastSuccessfulTime``), or None.
+    """
+
+    def __init__(self, component: str, time: float, last_successful_time: float | None = None):
+        super().__init__(component, time, last_successful_time)  # pickles (worker processes)
+        self.component, self.time = component, time
+        self.last_successful_time = last_successful_time
+
+    def __str__(self) -> str:
+        got = "" if self.last_successful_time is None else \
+            f", having got to t = {self.last_successful_time:.9g} s within its step"
+        return (f"component {self.component!r} ended the run at t = {self.time:.9g} s "
+                f"(fmi2Terminated{got})")
+
+    def record(self) -> dict:
+        """The sidecar's ``terminated_by``."""
+        return {"component": self.component, "time": self.time,
+                "last_successful_time": self.last_successful_time}
+
+
 class OutputError(CosimError):
     """An output file or directory (``--out``, ``--plot``, ``out=``, ``save``) that
     cannot be written: ``cannot write PATH: REASON``, the path as the user gave it and

@@ -2,7 +2,9 @@
 
 The execution initializes the algorithm, samples it at every communication point for
 its observers, terminates the slaves and frees them, also when a step fails; the
-observers are told how the run ended before the error goes on to the caller. With
+observers are told how the run ended before the error goes on to the caller. A model
+that ends the run (:class:`~cosim.errors.ModelTerminated`) ends it without an error:
+the provenance then holds ``terminated_by`` (component, time). With
 ``free_slaves=False`` the slaves are left to the caller, to be reset
 (:meth:`cosim.algorithm.FixedStepAlgorithm.reset`) and run again, or freed.
 """
@@ -14,7 +16,7 @@ import warnings
 import numpy as np
 
 from . import interrupts
-from .errors import CosimWarning, OutputError, SimulationError
+from .errors import CosimWarning, ModelTerminated, OutputError, SimulationError
 
 
 class Execution:
@@ -75,6 +77,9 @@ class Execution:
                 if k:
                     self._notify_block(times[:k], rows[:k])
                     reached = float(times[k - 1])
+                if isinstance(step_error, ModelTerminated):   # the model is done: so are we
+                    self.update_meta({"terminated_by": step_error.record()})
+                    break
                 if step_error is not None:
                     raise step_error
             alg.terminate()

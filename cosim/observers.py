@@ -96,6 +96,8 @@ class CsvRecorder(Observer):
     renamed over it) and is valid JSON on every path: a non-finite number is null.
     At the end it also holds what the observers before it added to ``meta`` when the
     run ended (``warnings``, ``summary``): ``meta`` is kept by reference.
+    A run a model ended (``terminated_by``, see :class:`~cosim.errors.ModelTerminated`)
+    ends ``terminated``: complete up to then.
 
     A file that cannot be written (either of the two, or a parent directory; a full
     disk) raises :class:`~cosim.errors.OutputError` naming it.
@@ -205,8 +207,11 @@ class CsvRecorder(Observer):
                 if self._regular:
                     with contextlib.suppress(OSError):
                         os.ftruncate(self._fd, self._base)
-            self._write_sidecar(**_ending(error if error is not None else problem),
-                                rows=self.rows, last_time=self.last_time, **self._messages())
+            ending = _ending(error if error is not None else problem)
+            if ending["status"] == "completed" and self._meta.get("terminated_by"):
+                ending["status"] = "terminated"  # a model ended it: complete up to then
+            self._write_sidecar(**ending, rows=self.rows, last_time=self.last_time,
+                                **self._messages())
         finally:
             self.release()
         if problem is not None:

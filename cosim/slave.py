@@ -22,7 +22,7 @@ from typing import Callable, Mapping, NamedTuple, Protocol, runtime_checkable
 import numpy as np
 
 from . import native
-from .errors import FmuLoadError, SimulationError
+from .errors import FmuLoadError, ModelTerminated, SimulationError
 from .messages import MessageLog
 
 #: FMI 2.0 status codes (fmi2Functions.h)
@@ -140,8 +140,10 @@ class Slave(Protocol):
     FMI call, the slave's time and the FMU's own reason (its last logged message).
     After fmi2Fatal no FMI function of the instance is called again (FMI 2.0 §2.1.3):
     later calls raise, and ``free`` releases only what this side holds. fmi2Warning is
-    not an error. Calls out of the state machine's order are the caller's bug; what
-    they do is up to the FMU.
+    not an error. A step that returns fmi2Discard while the FMU says
+    ``fmi2Terminated`` raises :class:`~cosim.errors.ModelTerminated` (a
+    SimulationError): the model has ended the run. Calls out of the state machine's
+    order are the caller's bug; what they do is up to the FMU.
     """
 
     #: the component (instance) name, used in every error message
@@ -199,7 +201,9 @@ class Slave(Protocol):
     @abstractmethod
     def do_step(self, t: float, h: float) -> None:
         """``fmi2DoStep(t, h, noSetFMUStatePriorToCurrentPoint=fmi2True)``: advance
-        from communication point ``t`` by ``h`` (s). The error names ``h`` and ``t``."""
+        from communication point ``t`` by ``h`` (s). The error names ``h`` and ``t``;
+        :class:`~cosim.errors.ModelTerminated` if the model ended the run there
+        (``check_step`` of :class:`RawCalls` raises the same)."""
 
     @abstractmethod
     def reset(self) -> None:
@@ -387,7 +391,27 @@ class FmpySlave(Slave):
                                   f"{self._reason()}")
 
     def _check_step(self, status: int, t: float, h: float) -> None:
+        if status == DISCARD and self._terminated():
+            raise ModelTerminated(self.name, t, self._last_successful_time())
         self._check(status, f"fmi2DoStep(h = {h:.9g} s)", t)
+
+    def _terminated(self) -> bool:
+        """``fmi2GetBooleanStatus(fmi2Terminated)``: the FMU says it has ended the run
+        (False where it cannot say)."""
+        from fmpy.fmi2 import fmi2Terminated
+
+        try:
+            return bool(self._fmu.getBooleanStatus(fmi2Terminated))
+        except Exception:  # noqa: BLE001 - fmi2Discard/fmi2Error: it does not say so
+            return False
+
+    def _last_successful_time(self) -> float | None:
+        from fmpy.fmi2 import fmi2LastSuccessfulTime
+
+        try:
+            return float(self._fmu.getRealStatus(fmi2LastSuccessfulTime))
+        except Exception:  # noqa: BLE001 - not every FMU answers it
+            return None
 
     def _call(self, what: str, fn, *args) -> None:
         """Call an fmpy wrapper that raises on error, and turn that into our error."""

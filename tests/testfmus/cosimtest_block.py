@@ -6,8 +6,10 @@ Outputs (PythonFMU getters, so they follow the inputs at once where they should)
 - ``x``: ``x += u * h`` per step (no feedthrough; exact for an input held over the step),
 - ``n_steps`` (Integer), ``last_h`` (s): how it was stepped,
 - ``positive`` (Boolean): ``u > 0``, with feedthrough.
-A step that would end after ``fail_at`` returns an error, and a get of ``y`` at or after
-``fail_get_at`` raises (to test the master's handling of both).
+A step that would end after ``fail_at`` raises (an error: PythonFMU reports it as
+fatal), one that would end after ``end_at`` is refused (``do_step`` returns False:
+PythonFMU answers fmi2Discard and fmi2Terminated true, the model ending the run), and a
+get of ``y`` at or after ``fail_get_at`` raises (to test the master's handling of each).
 """
 from xml.etree.ElementTree import Element
 
@@ -21,9 +23,9 @@ class CosimTestBlock(Fmi2Slave):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         self.a, self.b, self.slope, self.ramp0, self.fail_at = 1.0, 0.0, 1.0, 0.0, 1e300
-        self.fail_get_at = 1e300
+        self.fail_get_at, self.end_at = 1e300, 1e300
         self.u, self.x, self.t, self.n_steps, self.last_h = 0.0, 0.0, 0.0, 0, 0.0
-        for name in ("a", "b", "slope", "ramp0", "fail_at", "fail_get_at"):
+        for name in ("a", "b", "slope", "ramp0", "fail_at", "fail_get_at", "end_at"):
             self.register_variable(Real(name, causality=Fmi2Causality.parameter,
                                         variability=Fmi2Variability.tunable))
         self.register_variable(Real("u", causality=Fmi2Causality.input))
@@ -49,6 +51,9 @@ class CosimTestBlock(Fmi2Slave):
         if self.a != self.a:  # NaN: an exception inside the FMU, its reason must reach the user
             raise ValueError("CosimTestBlock: parameter a is NaN")
         if current_time + step_size > self.fail_at + 1e-12:
+            raise RuntimeError(f"CosimTestBlock: a step to t = {current_time + step_size:g} s "
+                               f"is past fail_at = {self.fail_at:g} s")
+        if current_time + step_size > self.end_at + 1e-12:
             return False
         self.x += self.u * step_size
         self.t = current_time + step_size
