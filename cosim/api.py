@@ -338,14 +338,15 @@ class Simulator:
         else:
             self._alg.reset()
         memory = MemoryRecorder()
+        execution = Execution(self._alg, [memory, *observers], meta, free_slaves=False)
         try:
-            Execution(self._alg, [memory, *observers], meta, free_slaves=False).run(
-                self.start, self.stop, parameters)
+            execution.run(self.start, self.stop, parameters)
         except BaseException:
             self.close()  # an instance after an error may not be reset: start afresh
             raise
         self.runs += 1
-        return Results(memory.data, {"time": "s", **memory.units}, meta)
+        # the provenance as the run left it: the parameters read back, who ended it
+        return Results(memory.data, {"time": "s", **memory.units}, execution.meta)
 
     def _open(self, system, report) -> None:
         slaves = _Slaves(system, report.models)

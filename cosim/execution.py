@@ -97,13 +97,9 @@ class Execution:
         """What the FMUs hold of the values set, read back after initialization: into
         the provenance (``parameters`` then lists what is held, ``parameters_checked``
         says so, ``parameters_not_taken`` what was not), and a warning per value not
-        taken; with :attr:`strict`, the first is an error."""
-        if alg.not_taken and self.strict:
-            more = f" (and {len(alg.not_taken) - 1} more)" if len(alg.not_taken) > 1 else ""
-            raise SimulationError(f"{alg.not_taken[0]}{more}; --strict refuses it")
-        for miss in alg.not_taken:
-            warnings.warn(f"{miss}; --strict makes this an error", CosimWarning,
-                          stacklevel=3)
+        taken; with :attr:`strict`, the first is an error (the provenance says what
+        was held all the same, so a failed run's sidecar too names only values read
+        back)."""
         fields = {"parameters": alg.read_back, "parameters_checked": True}
         if alg.not_taken:
             not_taken = {}
@@ -112,6 +108,12 @@ class Execution:
                                                                      "actual": m.actual}
             fields["parameters_not_taken"] = not_taken
         self.update_meta(fields)
+        if alg.not_taken and self.strict:
+            more = f" (and {len(alg.not_taken) - 1} more)" if len(alg.not_taken) > 1 else ""
+            raise SimulationError(f"{alg.not_taken[0]}{more}; --strict refuses it")
+        for miss in alg.not_taken:
+            warnings.warn(f"{miss}; --strict makes this an error", CosimWarning,
+                          stacklevel=3)
 
     def update_meta(self, fields: dict) -> None:
         """Add ``fields`` to the run's provenance, and tell the observers that keep it

@@ -86,7 +86,34 @@ def test_strict_makes_a_value_not_taken_an_error(kit, tmp_path):
         "cosim: error: component 'clamp': gain was set to 20.0, but the FMU holds 10.0 after "
         "initialization (it did not take the value) (and 1 more); --strict refuses it"]
     sidecar = json.loads((tmp_path / "s.json").read_text())
-    assert sidecar["status"] == "failed" and sidecar["parameters_checked"] is False
+    assert sidecar["status"] == "failed"
+    # failed, but what it says was applied is what was read back
+    assert sidecar["parameters_checked"] is True
+    assert sidecar["parameters"] == {"clamp": {"gain": 10.0, "count": 5, "u": 1.0}}
+    assert sidecar["parameters_not_taken"]["clamp"]["gain"] == {"wanted": 20.0, "actual": 10.0}
     code, _, err = cosim("run", ssd, "--strict", "--param", "clamp.gain=3",
                          "--param", "clamp.count=2")
     assert (code, err) == (0, "")
+
+
+def test_the_api_and_a_study_worker_report_what_was_read_back(kit, tmp_path):
+    import warnings
+
+    import cosim
+    from cosim.api import Simulator
+    from cosim.errors import CosimWarning, SimulationError
+
+    ssd = one(tmp_path, kit["Clamp"], "Clamp", gain=20.0, count=2, u=1.0)
+    with pytest.raises(SimulationError, match="--strict refuses it$"):
+        cosim.simulate(ssd, strict=True)
+    with warnings.catch_warnings(record=True) as seen, Simulator(ssd) as sim:
+        warnings.simplefilter("always")
+        first, second = sim.run(), sim.run({"clamp.gain": 4.0})
+    assert [w.category for w in seen] == [CosimWarning]        # the first run's gain only
+    assert first.meta["parameters"]["clamp"] == {"gain": 10.0, "count": 2, "u": 1.0}
+    assert first.meta["parameters_not_taken"] == {"clamp": {"gain": {"wanted": 20.0,
+                                                                     "actual": 10.0}}}
+    assert second.meta["parameters"]["clamp"]["gain"] == 4.0
+    assert "parameters_not_taken" not in second.meta and second.meta["parameters_checked"]
+    np.testing.assert_array_equal(first["clamp.y"], 10.0 * 2)  # y = gain count u
+    np.testing.assert_array_equal(second["clamp.y"], 4.0 * 2)

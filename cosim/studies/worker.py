@@ -145,8 +145,8 @@ class StudyPlugin(WorkerPlugin):
             res = self.simulator().run({**s["params"], **params})
             row.update(kpi_values(s["kpis"], self.callables(), res))
             if s["traces"]:
-                row["_traces"] = (res.data, dict(res.units),
-                                  {**res.meta, "status": "completed"})
+                ended = "terminated" if res.meta.get("terminated_by") else "completed"
+                row["_traces"] = (res.data, dict(res.units), {**res.meta, "status": ended})
         except (CosimError, ValueError) as exc:
             row.update(status="failed", error=" ".join(str(exc).split()) or type(exc).__name__)
         except Exception as exc:  # a bug below us: the case fails, the study goes on
