@@ -34,9 +34,11 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
+import numpy as np
+
 from . import fastloop
 from . import plan as planmod
-from .executor import Executor, PythonExecutor
+from .executor import Executor, PythonExecutor, flat, non_finite
 from .errors import SimulationError, SystemDescriptionError
 from .slave import Slave
 
@@ -80,11 +82,15 @@ class FixedStepAlgorithm:
         Loop convergence: ``|Δy| ≤ atol + rtol·|y|`` for every loop output.
     fast : bool
         Run the micro-ticks in C where the plan allows it (:mod:`cosim.fastloop`).
+    allow_nonfinite : bool
+        Go on when an output read is NaN or infinite; by default the run stops there
+        with :class:`~cosim.errors.NonFiniteOutput` (checked in the executor, right
+        after each ``fmi2GetReal``; after initialization and the last exchange here).
     """
 
     def __init__(self, slaves, models, connections, step, *, rates=None,
                  algorithm="gauss-seidel", record=None, rtol=1e-10, atol=1e-12, max_iter=100,
-                 fast=True):
+                 fast=True, allow_nonfinite=False):
         if algorithm not in ALGORITHMS:
             raise SystemDescriptionError(f"algorithm {algorithm!r}: expected one of {', '.join(ALGORITHMS)}")
         if not step > 0:
@@ -96,7 +102,9 @@ class FixedStepAlgorithm:
         #: the run's schedule as data (:mod:`cosim.plan`)
         self.plan = planmod.build(slaves, models, self._connections, self.step_size,
                                   rates=rates, jacobi=algorithm == "jacobi", record=record,
-                                  rtol=rtol, atol=atol, max_iter=max_iter)
+                                  rtol=rtol, atol=atol, max_iter=max_iter,
+                                  check_finite=not allow_nonfinite)
+        self.allow_nonfinite = allow_nonfinite
         self.record = list(self.plan.record)
         self.ticks_per_step, self.period = self.plan.ticks_per_step, self.plan.period
         #: what runs the plan (:func:`executor_for`): kind "C" or "Python"
@@ -138,7 +146,9 @@ class FixedStepAlgorithm:
         except SimulationError as exc:  # a NaN fed in is the cause to name, if there is one
             self._refuse_non_finite_inputs(f"; then {exc}")
             raise
-        self._refuse_non_finite_inputs()
+        if not self.allow_nonfinite:
+            self._refuse_non_finite_inputs()
+            self._refuse_non_finite_outputs(self.start)
         self._read_back(parameters or {})
         self.done = False
 
@@ -190,6 +200,14 @@ class FixedStepAlgorithm:
                 f"{what}, output {'.'.join(c.start)} = {y[slot[c.start]]} "
                 f"feeds {'.'.join(c.end)}{more}: an FMU gave a value that is not a finite "
                 f"number{then}")
+
+    def _refuse_non_finite_outputs(self, time):
+        """Every Real output read that is NaN or infinite (:attr:`cosim.plan.Get.check`)
+        stops the run, as it does in the micro-ticks, where the executor checks it."""
+        for call in flat(self.plan.initial):
+            if isinstance(call, planmod.Get) and call.check and call.dst is None \
+                    and not np.isfinite(call.batch.values).all():
+                non_finite(self.plan, call, time)
 
     def _set_parameters(self, name, slave, values):
         """Set ``values`` (variable -> value): one batch per FMI type, in the order
@@ -276,6 +294,8 @@ class FixedStepAlgorithm:
             slave.do_step(last, self.stop - last)
         if behind:
             self.executor.run_calls(self.plan.full, self.stop)
+            if not self.allow_nonfinite:
+                self._refuse_non_finite_outputs(self.stop)
         self.done = True
 
     @property

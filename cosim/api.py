@@ -110,7 +110,7 @@ def save(system: System | str | Path, path: str | Path) -> Path:
 def simulate(system_or_path, stop=None, step=None, params=None, record=None,
              algorithm="gauss-seidel", out=None, progress=False, *, start=None,
              observers=(), rtol=1e-10, atol=1e-12, max_iter=100, memory=None,
-             isolate=None, step_timeout=None, strict=False) -> Results:
+             isolate=None, step_timeout=None, strict=False, allow_nonfinite=False) -> Results:
     """Run a system with the fixed-step master and return its results.
 
     Parameters
@@ -149,6 +149,10 @@ def simulate(system_or_path, stop=None, step=None, params=None, record=None,
         (:func:`cosim.guards.step_limits`), and make a value an FMU did not take (it
         holds another one when read back after initialization) an error; else each
         is a warning.
+    allow_nonfinite : bool
+        Go on when an output turns NaN or infinite; by default the run stops there with
+        one line naming the component, the variable and the time (the samples made so
+        far kept, :class:`~cosim.errors.NonFiniteOutput`).
 
     Where the FMUs declare it (the ``pneusim`` annotations, :mod:`cosim.guards`), the
     run also watches their variables' ranges and keeps their declared results:
@@ -172,7 +176,7 @@ def simulate(system_or_path, stop=None, step=None, params=None, record=None,
             return _simulate(system_or_path, stop, step, params, record, algorithm, csv,
                              progress, start, observers, (rtol, atol, max_iter),
                              out is None if memory is None else memory, log,
-                             (isolate, step_timeout), strict)
+                             (isolate, step_timeout), strict, allow_nonfinite)
         except BaseException as exc:
             error = interrupts.attribute(exc)  # start-up cut short by a signal: the signal's
             if error is exc:
@@ -184,7 +188,8 @@ def simulate(system_or_path, stop=None, step=None, params=None, record=None,
 
 
 def _simulate(system_or_path, stop, step, params, record, algorithm, csv, progress, start,
-              observers, tolerances, keep, log, isolation, strict=False) -> Results:
+              observers, tolerances, keep, log, isolation, strict=False,
+              allow_nonfinite=False) -> Results:
     from .resolve import resolve, variable_step_needs
 
     system = (system_or_path if isinstance(system_or_path, System)
@@ -236,7 +241,8 @@ def _simulate(system_or_path, stop, step, params, record, algorithm, csv, progre
         alg = FixedStepAlgorithm(slaves, models, report.connections, step,
                                  rates={n: c.rate for n, c in system.components.items()},
                                  algorithm=algorithm, record=recorded,
-                                 rtol=rtol, atol=atol, max_iter=max_iter)
+                                 rtol=rtol, atol=atol, max_iter=max_iter,
+                                 allow_nonfinite=allow_nonfinite)
         execution = Execution(alg, [guards, *users], meta, strict=strict)
         execution.run(start, stop, parameters)
     meta = execution.meta  # with what the run added: parameters read back, warnings
@@ -295,12 +301,13 @@ class Simulator:
     Parameters
     ----------
     system : System or str or Path
-    stop, step, start, record, algorithm, rtol, atol, max_iter
+    stop, step, start, record, algorithm, rtol, atol, max_iter, allow_nonfinite
         As for :func:`simulate`, the same for every run.
     """
 
     def __init__(self, system, stop=None, step=None, record=None, algorithm="gauss-seidel",
-                 *, start=None, rtol=1e-10, atol=1e-12, max_iter=100):
+                 *, start=None, rtol=1e-10, atol=1e-12, max_iter=100,
+                 allow_nonfinite=False):
         from .resolve import resolve
 
         given = system
@@ -315,7 +322,8 @@ class Simulator:
         self.start, self.stop, self.step = _times(self.base, start, stop, step)
         self.record = [record] if isinstance(record, str) else record
         self.algorithm = algorithm
-        self.options = {"rtol": rtol, "atol": atol, "max_iter": max_iter}
+        self.options = {"rtol": rtol, "atol": atol, "max_iter": max_iter,
+                        "allow_nonfinite": allow_nonfinite}
         self.runs = 0  # runs on the current instances
         self._slaves = self._alg = None
 

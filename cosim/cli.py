@@ -88,6 +88,8 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--step-timeout", type=_positive, metavar="SECONDS",
                      help="kill an isolated FMU that takes longer than this to answer "
                           "a call (a step), and end the run")
+    run.add_argument("--allow-nonfinite", action="store_true",
+                     help="go on when an output turns NaN or infinite (default: stop there)")
     info = sub.add_parser("info", help="describe an FMU or a system")
     info.add_argument("path")
     check = sub.add_parser("check", help="check a system against its FMUs")
@@ -191,7 +193,7 @@ def _run(args) -> int:
     res = simulate(args.system, stop=args.stop, step=args.step, params=dict(args.param),
                    record=args.record, algorithm=args.algorithm, out=args.out,
                    progress=True, isolate=args.isolate, step_timeout=args.step_timeout,
-                   strict=args.strict)
+                   strict=args.strict, allow_nonfinite=args.allow_nonfinite)
     outside = res.meta.get("warnings", [])
     ended = res.meta.get("terminated_by")
     print(f"{args.system}: {res.samples} samples to t = {res.last_time:.9g} s"

@@ -65,6 +65,22 @@ class ModelTerminated(SimulationError):
                 "last_successful_time": self.last_successful_time}
 
 
+class NonFiniteOutput(SimulationError):
+    """An output the master read is NaN or infinite: the run stops there (the samples
+    made so far are kept), since a value that is no number handed on to other FMUs
+    only turns up later as someone else's error, or as silently wrong results.
+    ``allow_nonfinite=True`` (``--allow-nonfinite``) lets the run go on."""
+
+    def __init__(self, component: str, variable: str, value: float, time: float):
+        super().__init__(component, variable, value, time)  # pickles (worker processes)
+        self.component, self.variable, self.value, self.time = component, variable, value, time
+
+    def __str__(self) -> str:
+        return (f"component {self.component!r}: output {self.variable} = {self.value!r} at "
+                f"t = {self.time:.9g} s is not a finite number; the run stops there "
+                "(--allow-nonfinite lets it go on)")
+
+
 class OutputError(CosimError):
     """An output file or directory (``--out``, ``--plot``, ``out=``, ``save``) that
     cannot be written: ``cannot write PATH: REASON``, the path as the user gave it and

@@ -29,7 +29,7 @@ import time
 
 import numpy as np
 
-from .errors import SimulationError
+from .errors import NonFiniteOutput, SimulationError
 from .plan import Get, Loop, Plan, Set, Step
 from .slave import WARNING
 
@@ -83,6 +83,10 @@ class PythonExecutor(Executor):
         self._phases = [(tuple(_stepper(s) for s in ph.steps), self._program(ph.calls))
                         for ph in plan.phases]
         self._runs = {}  # id of a tuple of calls -> (the tuple, its runners)
+        # every slot of y a Real get fills (Get.check) is checked once per micro-tick,
+        # the others (Integers, Booleans, String codes) are finite: y·0 is 0 or NaN
+        checked = any(isinstance(c, Get) and c.check for c in flat(plan.initial))
+        self._zero = np.zeros(len(plan.y)) if checked else None
 
     def begin(self, t0: float) -> None:
         self.t0, self.tick, self.time = float(t0), 0, float(t0)
@@ -98,7 +102,7 @@ class PythonExecutor(Executor):
 
     def run_ticks(self, first: int, last: int) -> None:
         y, t0, delta = self.plan.y, self.t0, self.plan.delta
-        phases, cycle = self._phases, self.plan.cycle
+        phases, cycle, zero = self._phases, self.plan.cycle, self._zero
         take, double = y.take, _double
         for m in range(first, last):
             steppers, program = phases[m % cycle]
@@ -113,18 +117,26 @@ class PythonExecutor(Executor):
                 if status > WARNING:
                     fail(step, status, t, h)
                 cell.value = now
-            # one flat loop over every get and set of this tick (see _program)
-            for src, dst, values, fn, args, call, run in program:
-                if run is not None:
-                    run(y)
-                    continue
-                if src is not None:
-                    take(src, out=values)
-                status = fn(*args)
-                if status > WARNING:
-                    fail(call, status)
-                if dst is not None:
-                    y[dst] = values
+            try:
+                # one flat loop over every get and set of this tick (see _program)
+                for src, dst, values, fn, args, call, run in program:
+                    if run is not None:
+                        run(y)
+                        continue
+                    if src is not None:
+                        take(src, out=values)
+                    status = fn(*args)
+                    if status > WARNING:
+                        fail(call, status)
+                    if dst is not None:
+                        y[dst] = values
+            except SimulationError:  # a NaN read before it is the cause: name it
+                if zero is not None:
+                    self._non_finite(program)
+                raise
+            # the outputs read (Get.check), once per tick: 0·NaN and 0·inf are NaN
+            if zero is not None and y.dot(zero) != 0.0:
+                self._non_finite(program)
         self.tick = max(first, last)
 
     def run_steps(self, first: int, times: np.ndarray, rows: np.ndarray,
@@ -184,6 +196,15 @@ class PythonExecutor(Executor):
             fill(y)
             exchange()
         return set_
+
+    def _non_finite(self, program):
+        """Raise :class:`~cosim.errors.NonFiniteOutput` for the first checked get of
+        a micro-tick's ``program``, in call order, that read a value that is no
+        finite number (as the C loop stops right after that get), if there is one."""
+        for call in flat(entry[5] for entry in program):
+            if isinstance(call, Get) and call.check and call.dst is None \
+                    and not np.isfinite(call.batch.values).all():
+                non_finite(self.plan, call, self.time)
 
     def _loop(self, loop):
         runs = [self._runner(c) for c in loop.calls]
@@ -249,6 +270,25 @@ def _filler(call: Set):
             np.rint(tmp, out=tmp)
             values[:] = tmp
     return fill
+
+
+def flat(calls):
+    """The Get and Set records of ``calls``, those inside loops included."""
+    for c in calls:
+        if isinstance(c, Loop):
+            yield from c.calls
+        else:
+            yield c
+
+
+def non_finite(plan: Plan, call: Get, time: float):
+    """Raise :class:`~cosim.errors.NonFiniteOutput` for the first value of the Real
+    get ``call`` (its values are slots of ``plan.y``) that is not a finite number."""
+    values = call.batch.values
+    k = int(np.flatnonzero(~np.isfinite(values))[0])
+    first = (values.ctypes.data - plan.y.ctypes.data) // plan.y.itemsize
+    name = next(cv for cv, slot in plan.slot.items() if slot == first + k)
+    raise NonFiniteOutput(name[0], name[1], float(values[k]), time)
 
 
 def fail(call, status: int, t: float | None = None, h: float | None = None):

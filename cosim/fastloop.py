@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from . import clib
-from .executor import PythonExecutor, fail
+from .executor import PythonExecutor, fail, non_finite
 from .plan import Get, Loop, Set
 
 SOURCE = Path(__file__).with_name("fastloop.c")
@@ -49,7 +49,7 @@ class _Xfer(ctypes.Structure):
     _fields_ = [("fn", ctypes.c_void_p), ("c", ctypes.c_void_p), ("vr", ctypes.c_void_p),
                 ("n", ctypes.c_size_t), ("values", ctypes.c_void_p), ("src", ctypes.c_void_p),
                 ("dst", ctypes.c_void_p), ("factor", ctypes.c_void_p),
-                ("offset", ctypes.c_void_p)]
+                ("offset", ctypes.c_void_p), ("check", ctypes.c_longlong)]
 
 
 class _Phase(ctypes.Structure):
@@ -237,6 +237,8 @@ class CExecutor(PythonExecutor):
             step = phase.steps[f.index]
             p, delta = step.period, self.plan.delta
             fail(step, f.status, self.t0 + (f.tick + 1 - p) * delta, p * delta)
+        if f.kind == 3:
+            non_finite(self.plan, phase.calls[f.index], self.time)
         fail(phase.calls[f.index], f.status)
 
 
@@ -278,7 +280,8 @@ def _c_phase(phase):
         arrays += [None, None] if conv is None else [
             np.ascontiguousarray(a, dtype=np.float64) for a in (conv.factor, conv.offset)]
         keep += [a for a in arrays if a is not None]
+        check = int(isinstance(c, Get) and c.check and dst is None)
         xfers.append(_Xfer(addr, c.raw.instance.value, b.vrs.ctypes.data, len(b),
                            b.values.ctypes.data,
-                           *(None if a is None else a.ctypes.data for a in arrays)))
+                           *(None if a is None else a.ctypes.data for a in arrays), check))
     return steppers, xfers, keep

@@ -57,6 +57,10 @@ class Get(NamedTuple):
     #: the slots a non-Real batch's values are copied to after the call; None for Reals
     dst: np.ndarray | None
     raw: RawCalls | None
+    #: a Real batch: a value that is not a finite number stops the run
+    #: (:class:`~cosim.errors.NonFiniteOutput`) in the micro-ticks (the executors
+    #: check it right after the call, before any set hands it on)
+    check: bool = False
 
 
 class Conversion(NamedTuple):
@@ -146,18 +150,20 @@ def periods(rates: dict) -> tuple[int, dict]:
 
 def build(slaves: dict, models: dict, connections, step: float, *, rates=None,
           jacobi: bool = False, record=None, rtol=1e-10, atol=1e-12,
-          max_iter=100) -> Plan:
+          max_iter=100, check_finite: bool = True) -> Plan:
     """The plan of a run; see :class:`cosim.algorithm.FixedStepAlgorithm` for the
-    arguments (``jacobi``: the Jacobi order instead of Gauss–Seidel). Raises
-    SystemDescriptionError for a rate that is neither n nor 1/n, or a variable of a
-    type that cannot be exchanged."""
+    arguments (``jacobi``: the Jacobi order instead of Gauss–Seidel; ``check_finite``:
+    every Real get is a :attr:`Get.check`). Raises SystemDescriptionError for a rate
+    that is neither n nor 1/n, or a variable of a type that cannot be exchanged."""
     return _Builder(slaves, models, connections, step, rates or {}, jacobi, record,
-                    (rtol, atol, max_iter)).plan()
+                    (rtol, atol, max_iter), check_finite).plan()
 
 
 class _Builder:
-    def __init__(self, slaves, models, connections, step, rates, jacobi, record, tol):
+    def __init__(self, slaves, models, connections, step, rates, jacobi, record, tol,
+                 check_finite=True):
         self.slaves, self.models, self.jacobi, self.tol = slaves, models, jacobi, tol
+        self.check_finite = check_finite
         self.step = float(step)
         self.ticks_per_step, self.period = periods({c: rates.get(c, 1) for c in slaves})
         self.connections = [c for c in connections if c.start[0] and c.end[0]]
@@ -255,7 +261,7 @@ class _Builder:
             idx = [self.slot[(comp, v)] for v in names]
             if type_ == "Real":
                 return Get(comp, slave, slave.batch(type_, vrs, out=self.y[idx[0]:idx[-1] + 1]),
-                           None, raw)
+                           None, raw, self.check_finite)
             return Get(comp, slave, slave.batch(type_, vrs), np.array(idx, dtype=np.intp), raw)
         conns = [self.source[(comp, v)] for v in names]
         src = np.array([self.slot[c.start] for c in conns], dtype=np.intp)
