@@ -57,7 +57,7 @@ class Results:
         if self._data is None:
             from .observers import read_samples
 
-            self._data = read_samples(self._csv, self._columns)
+            self._data = read_samples(self._csv, self._columns, self.meta.get("strings", ()))
         return self._data
 
     @property
@@ -124,7 +124,9 @@ def simulate(system_or_path, stop=None, step=None, params=None, record=None,
         or ``["component.variable=value", ...]`` as on the command line; strings are
         converted to the variable's type (a bool is refused for a Real or an Integer).
     record : str or list of str, optional
-        ``component.variable`` names to record (a str: one name); default every output.
+        ``component.variable`` names to record (a str: one name); default every output
+        but Strings (with a note naming them), which are recorded when named (their
+        columns hold str; CSV-quoted in ``out``).
     algorithm : {"gauss-seidel", "jacobi"}
     out : str or Path, optional
         A CSV file written as the run goes, with a JSON sidecar of units and provenance,
@@ -217,6 +219,9 @@ def _simulate(system_or_path, stop, step, params, record, algorithm, csv, progre
         warnings.warn(w, CosimWarning, stacklevel=3)
     parameters = {name: dict(comp.parameters) for name, comp in system.components.items()}
     recorded = _record_list(record, models)
+    note = _strings_note(record, models)
+    if note is not None:
+        warnings.warn(note, CosimWarning, stacklevel=3)
     shown = None  # the user's columns, if the guards need more recorded
     if recorded is not None:
         extra = watched(models, [f"{c}.{v}" for c, v in recorded])
@@ -524,11 +529,21 @@ def _record_list(record, models):
         comp, var = split_name(name)
         if comp not in models:
             raise SystemDescriptionError(f"record {name!r}: no component {comp!r}")
-        v = models[comp].variable(var, comp, wanted=("output",))
-        if v.type not in ("Real", "Integer", "Enumeration", "Boolean"):
-            raise SystemDescriptionError(f"record {name!r}: {v.type} variables cannot be recorded")
+        models[comp].variable(var, comp, wanted=("output",))
         out.append((comp, var))
     return out
+
+
+def _strings_note(record, models) -> str | None:
+    """The note of a run that records by default while some outputs are Strings."""
+    from .modeldesc import listing
+    from .plan import unrecorded_strings
+
+    left = unrecorded_strings(models) if record is None else []
+    if not left:
+        return None
+    return (f"String outputs are not recorded unless named: {listing(left, 6)}; record "
+            "them with --record COMPONENT.VARIABLE (record=[...])")
 
 
 def _identity(given, system: System) -> dict:

@@ -222,6 +222,9 @@ def _summary(res) -> None:
     """Without --out or --plot: each recorded variable's last value, min and max."""
     for name in res.columns[1:]:
         col = res[name]
+        if col.dtype == object:  # a String: its last text
+            print(f"  {name:<28} last {col[-1]!r}")
+            continue
         print(f"  {name:<28} last {col[-1]: .6g}  min {col.min(): .6g}  max {col.max(): .6g}"
               f"  {res.units.get(name, '')}")
 

@@ -58,6 +58,9 @@ class Execution:
         values = np.empty(len(alg.columns))
         error, reached = None, None
         started = []
+        self._decode = _text_decoder(alg)
+        if self._decode is not None:   # the observers write these columns as text
+            self.meta["strings"] = list(alg.plan.string_columns)
         try:
             for obs in self.observers:
                 obs.start(alg.columns, alg.units, self.meta)
@@ -125,10 +128,14 @@ class Execution:
                 update(fields)
 
     def _notify(self, t, values):
+        if self._decode is not None:
+            values = self._decode(values[None, :])[0]
         for obs in self.observers:
             obs.observe(t, values)
 
     def _notify_block(self, times, rows):
+        if self._decode is not None:
+            rows = self._decode(rows)
         for obs in self.observers:
             block = getattr(obs, "observe_block", None)
             if block is not None:
@@ -154,3 +161,21 @@ class Execution:
             if isinstance(problems[0], OutputError):  # the last rows or the sidecar
                 raise problems[0]
             raise SimulationError(f"while closing the run: {problems[0]}")
+
+
+def _text_decoder(alg):
+    """None if no String is recorded; else ``decode(rows)``: the rows as objects, the
+    String columns' codes (:class:`cosim.plan.Texts`) turned into their texts."""
+    plan = alg.plan
+    if not plan.string_columns:
+        return None
+    wanted = set(plan.string_columns)
+    cols = np.array([k for k, name in enumerate(alg.columns) if name in wanted])
+    texts = plan.texts.values
+
+    def decode(rows):
+        out = rows.astype(object)
+        for k in cols:
+            out[:, k] = [texts[int(c)] for c in rows[:, k]]
+        return out
+    return decode

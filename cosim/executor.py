@@ -182,6 +182,8 @@ class PythonExecutor(Executor):
         if isinstance(call, Loop):
             return self._loop(call)
         exchange = _exchange(call)
+        if call.batch.type == "String":
+            return self._text_runner(call, exchange)
         if isinstance(call, Get):
             dst, values = call.dst, call.batch.values
 
@@ -191,6 +193,13 @@ class PythonExecutor(Executor):
                     y[dst] = values
             return get
         fill = _filler(call)
+        items = None if call.conversion is None else call.conversion.items
+        if items is not None:
+            def set_enumeration(y):
+                fill(y)
+                self._check_items(call, items)
+                exchange()
+            return set_enumeration
 
         def set_(y):
             fill(y)
@@ -205,6 +214,37 @@ class PythonExecutor(Executor):
             if isinstance(call, Get) and call.check and call.dst is None \
                     and not np.isfinite(call.batch.values).all():
                 non_finite(self.plan, call, self.time)
+
+    def _text_runner(self, call, exchange):
+        """``run(y)`` of a String get or set: the texts move through ``y`` as their
+        codes (:class:`cosim.plan.Texts`)."""
+        texts, values = self.plan.texts, call.batch.values
+        if isinstance(call, Get):
+            dst, code = call.dst, texts.code
+
+            def get_text(y):
+                exchange()
+                y[dst] = [code(v) for v in values]
+            return get_text
+        src, text = call.src, texts.values
+
+        def set_text(y):
+            values[:] = [text[int(c)] for c in y[src]]
+            exchange()
+        return set_text
+
+    def _check_items(self, call, items):
+        """An Enumeration input must be given one of its type's items (an Integer
+        output connected to it may give any number)."""
+        for k, known in enumerate(items):
+            if known is not None and int(call.batch.values[k]) not in known[1].values():
+                source = next(cv for cv, slot in self.plan.slot.items()
+                              if slot == call.src[k])
+                listed = ", ".join(f"{n}={v}" for n, v in known[1].items())
+                raise SimulationError(
+                    f"component {call.component!r}: input {known[0]} is given "
+                    f"{int(call.batch.values[k])} by {'.'.join(source)} at t = "
+                    f"{self.time:.9g} s, which is no item of its enumeration ({listed})")
 
     def _loop(self, loop):
         runs = [self._runner(c) for c in loop.calls]

@@ -76,6 +76,8 @@ class Variable:
     #: an Enumeration's items, ``{name: value}``, in the order declared (None: not an
     #: Enumeration, or its type lists none)
     items: dict[str, int] | None = None
+    #: the name of its declared type (``declaredType``), if any
+    declared: str | None = None
 
 
 @dataclass
@@ -177,7 +179,8 @@ def _read(path: Path, _mtime: int) -> ModelDescription:
     platforms, has_sources = _contents(path, md.coSimulation.modelIdentifier)
     variables = {
         v.name: Variable(v.name, v.valueReference, v.type, v.causality, v.variability,
-                         v.initial, v.start, _unit_name(v), v.description, _items(v))
+                         v.initial, v.start, _unit_name(v), v.description, _items(v),
+                         getattr(getattr(v, "declaredType", None), "name", None))
         for v in md.modelVariables
     }
     cs = md.coSimulation

@@ -171,6 +171,9 @@ class CsvRecorder(Observer):
 
     # -- the run -----------------------------------------------------------------
     def start(self, columns, units, meta):
+        strings = set(meta.get("strings", ()))
+        #: per column, True for a String (written CSV-quoted); None: all numbers
+        self._text = [c in strings for c in columns] if strings else None
         self.claim()
         if self._regular:
             with writing(self.path):
@@ -185,15 +188,25 @@ class CsvRecorder(Observer):
 
     # + 0.0 makes a -0.0 (an FMU's -(0.0 * k), say) the 0.0 it means
     def observe(self, t, values):
-        self._write(repr(float(t) + 0.0) + "," + ",".join(map(repr, (values + 0.0).tolist()))
-                    + "\n", 1, float(t))
+        self._write(repr(float(t) + 0.0) + "," + self._line(values) + "\n", 1, float(t))
 
     def observe_block(self, times, rows):
         if not len(times):
             return
-        text = "".join(f"{t!r},{','.join(map(repr, row))}\n"
-                       for t, row in zip((times + 0.0).tolist(), (rows + 0.0).tolist()))
+        if self._text is None:
+            text = "".join(f"{t!r},{','.join(map(repr, row))}\n"
+                           for t, row in zip((times + 0.0).tolist(), (rows + 0.0).tolist()))
+        else:
+            text = "".join(f"{t!r},{self._line(row)}\n"
+                           for t, row in zip((times + 0.0).tolist(), rows))
         self._write(text, len(times), float(times[-1]))
+
+    def _line(self, values) -> str:
+        """One row's values: numbers as ``repr``, Strings CSV-quoted."""
+        if self._text is None:
+            return ",".join(map(repr, (values + 0.0).tolist()))
+        return ",".join(quoted(v) if text else repr(float(v) + 0.0)
+                        for v, text in zip(list(values), self._text))
 
     def finish(self, error):
         if self._fd is None:
@@ -331,19 +344,29 @@ def _lock_holder(fd: int) -> int | None:
     return pid if l_type != fcntl.F_UNLCK and pid > 0 else None
 
 
-def read_samples(path: str | Path, columns) -> np.ndarray:
+def read_samples(path: str | Path, columns, strings=()) -> np.ndarray:
     """The samples of a run's CSV as the structured array :class:`MemoryRecorder`
-    gives (fields ``columns``, float64): the values as written, to the last bit."""
+    gives (fields ``columns``, float64, the ``strings`` columns objects, their texts):
+    the values as written, to the last bit."""
     import pyarrow as pa
     import pyarrow.csv as pacsv
 
-    columns = list(columns)
+    columns, strings = list(columns), set(strings)
     table = pacsv.read_csv(path, convert_options=pacsv.ConvertOptions(
-        column_types={c: pa.float64() for c in columns}, include_columns=columns))
-    out = np.empty(table.num_rows, dtype=np.dtype([(c, np.float64) for c in columns]))
+        column_types={c: pa.string() if c in strings else pa.float64() for c in columns},
+        include_columns=columns, strings_can_be_null=False, quoted_strings_can_be_null=False))
+    out = np.empty(table.num_rows, dtype=np.dtype(
+        [(c, object if c in strings else np.float64) for c in columns]))
     for c in columns:
-        out[c] = table.column(c).to_numpy()
+        out[c] = (table.column(c).to_pylist() if c in strings
+                  else table.column(c).to_numpy())
     return out
+
+
+def quoted(text: str) -> str:
+    """A String value as a CSV field (RFC 4180): always in double quotes, a quote
+    doubled, so a text that looks like a number or holds a comma stays a text."""
+    return '"' + str(text).replace('"', '""') + '"'
 
 
 def sidecar_of(csv: str | Path) -> Path:
@@ -354,7 +377,8 @@ def sidecar_of(csv: str | Path) -> Path:
 class MemoryRecorder(Observer):
     """Keep every sample in memory; :attr:`data` is a NumPy structured array.
 
-    Fields are ``time`` and the column names (``"car.a_s"``), all float64.
+    Fields are ``time`` and the column names (``"car.a_s"``), float64, but for the
+    String variables recorded (the sidecar's ``strings``): objects, their texts.
     """
 
     def __init__(self, capacity: int = 1024):
@@ -365,7 +389,9 @@ class MemoryRecorder(Observer):
 
     def start(self, columns, units, meta):
         self.columns, self.units, self.meta = list(columns), dict(units), dict(meta)
-        self._rows = np.empty((self._capacity, len(columns) + 1))
+        self._strings = set(meta.get("strings", ()))
+        self._rows = np.empty((self._capacity, len(columns) + 1),
+                              dtype=object if self._strings else np.float64)
         self._n = 0
 
     def observe(self, t, values):
@@ -386,7 +412,9 @@ class MemoryRecorder(Observer):
 
     @property
     def data(self) -> np.ndarray:
-        dtype = np.dtype([(name, np.float64) for name in ["time", *self.columns]])
+        strings = getattr(self, "_strings", set())
+        dtype = np.dtype([(name, object if name in strings else np.float64)
+                          for name in ["time", *self.columns]])
         out = np.empty(self._n, dtype=dtype)
         for i, name in enumerate(dtype.names):
             out[name] = self._rows[:self._n, i]

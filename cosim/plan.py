@@ -67,10 +67,31 @@ class Conversion(NamedTuple):
     """What a set does to the values it takes from ``y``: ``u = factor·y + offset``
     (the connections' unit conversions and LinearTransformations), then the cast to
     the batch's type: Boolean ``u != 0``, Integer and Enumeration ``u`` rounded half
-    to even."""
+    to even; a String batch takes the texts of the codes in ``y`` (:class:`Texts`)."""
 
     factor: np.ndarray
     offset: np.ndarray
+    #: an Enumeration batch: per value, ``(variable, {item: value})`` of its type where
+    #: the FMU lists the items (else None): a value that is none of them is an error
+    items: tuple | None = None
+
+
+class Texts:
+    """The String values of a run, each kept once: the slot of ``y`` of a String
+    variable holds its code, the index of its text in :attr:`values` (0: ``""``), so
+    that Strings move through ``y``, the recorded rows and algebraic loops as numbers
+    do (the same text, the same code)."""
+
+    def __init__(self):
+        self.values = [""]
+        self._codes = {"": 0}
+
+    def code(self, text: str) -> int:
+        code = self._codes.get(text)
+        if code is None:
+            code = self._codes[text] = len(self.values)
+            self.values.append(text)
+        return code
 
 
 class Set(NamedTuple):
@@ -136,6 +157,10 @@ class Plan:
     full: tuple[Call, ...]
     #: the variable-level schedule (:func:`cosim.graph.schedule`) the calls come from
     schedule: tuple
+    #: the texts of String variables, whose slots of ``y`` hold codes into it
+    texts: Texts
+    #: the recorded String variables, ``component.variable``
+    string_columns: tuple = ()
 
 
 def periods(rates: dict) -> tuple[int, dict]:
@@ -167,8 +192,8 @@ class _Builder:
         self.step = float(step)
         self.ticks_per_step, self.period = periods({c: rates.get(c, 1) for c in slaves})
         self.connections = [c for c in connections if c.start[0] and c.end[0]]
-        if record is None:
-            record = [(c, v.name) for c, md in models.items() for v in md.by_causality("output")]
+        if record is None:  # Strings only when asked for (default_record)
+            record = default_record(models)
         self.record = tuple(record)
         ft = {c: md.feedthrough for c, md in models.items()}
         outs = [r for r in self.record if models[r[0]].variables[r[1]].causality == "output"]
@@ -189,7 +214,9 @@ class _Builder:
             phases=tuple(self._phase(r) for r in range(cycle)),
             initial=self._calls(everyone, jacobi=False),
             full=self._calls(everyone, jacobi=self.jacobi),
-            schedule=self.schedule)
+            schedule=self.schedule, texts=Texts(),
+            string_columns=tuple(f"{c}.{v}" for c, v in self.record
+                                 if self._type(c, v) == "String"))
 
     def _allocate(self):
         """Give every read variable a slot of ``y``; a get batch's Reals are contiguous."""
@@ -252,10 +279,12 @@ class _Builder:
 
     def _record(self, op, type_, names):
         comp = op.component
-        if type_ not in DTYPES:
+        if type_ not in DTYPES and type_ != "String":
             raise SystemDescriptionError(
                 f"component {comp!r}: variable {names[0]!r} of type {type_} cannot be exchanged")
         md, slave, raw = self.models[comp], self.slaves[comp], self.raw[comp]
+        if type_ == "String":
+            raw = None  # fmi2GetString/fmi2SetString: through the slave, in Python
         vrs = [md.variables[v].value_reference for v in names]
         if op.kind == "get":
             idx = [self.slot[(comp, v)] for v in names]
@@ -267,9 +296,26 @@ class _Builder:
         src = np.array([self.slot[c.start] for c in conns], dtype=np.intp)
         fac = np.array([c.factor for c in conns])
         off = np.array([c.offset for c in conns])
-        plain = type_ == "Real" and np.all(fac == 1.0) and np.all(off == 0.0)
+        plain = type_ in ("Real", "String") and np.all(fac == 1.0) and np.all(off == 0.0)
+        items = None
+        if type_ == "Enumeration" and any(md.variables[v].items for v in names):
+            items = tuple((v, md.variables[v].items) if md.variables[v].items else None
+                          for v in names)
         return Set(comp, slave, slave.batch(type_, vrs), src,
-                   None if plain else Conversion(fac, off), raw)
+                   None if plain else Conversion(fac, off, items), raw)
+
+
+def default_record(models: dict) -> list:
+    """What a run records when not told: every output of every component but those of
+    type String (text, recorded when named: :func:`unrecorded_strings` says which)."""
+    return [(c, v.name) for c, md in models.items() for v in md.by_causality("output")
+            if v.type != "String"]
+
+
+def unrecorded_strings(models: dict) -> list[str]:
+    """The String outputs :func:`default_record` leaves out, ``component.variable``."""
+    return [f"{c}.{v.name}" for c, md in models.items() for v in md.by_causality("output")
+            if v.type == "String"]
 
 
 def _flatten(ops):

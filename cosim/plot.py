@@ -119,7 +119,7 @@ def write(res, path, patterns=None) -> tuple[list[Path], dict[str, float]]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    columns = list(res.columns[1:])
+    columns = [c for c in res.columns[1:] if res[c].dtype != object]  # Strings: no curve
     p = plan(choose(columns, patterns), res.units, {c: res[c] for c in columns})
     if not p.figures:
         raise UsageError("--plot: every variable chosen is constant over the run: "

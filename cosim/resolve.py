@@ -254,7 +254,7 @@ def _resolve_one(conn: Connection, system: System, models: dict):
         raise IncompatibleConnectionError(
             f"connection {conn}: {_side(conn.start, a)} to {_side(conn.end, b)}; "
             "connect an output (start) to an input (end)")
-    if a.type != b.type:
+    if a.type != b.type and {a.type, b.type} != WIRE_INTEGERS:
         raise IncompatibleConnectionError(
             f"connection {conn}: type mismatch, {a.type} to {b.type}")
     causalities = f"{a.causality} -> {b.causality}"
@@ -263,8 +263,9 @@ def _resolve_one(conn: Connection, system: System, models: dict):
         if conn.transformation is not None:
             raise IncompatibleConnectionError(
                 f"connection {conn}: a LinearTransformation needs Real variables, not {a.type}")
-        return (ResolvedConnection(conn.start, conn.end, a.type),
-                (str(conn), causalities, a.type, unit_text, "none"))
+        type_text = a.type if a.type == b.type else f"{a.type} -> {b.type}"
+        return (ResolvedConnection(conn.start, conn.end, b.type),
+                (str(conn), causalities, type_text, unit_text, _items_note(a, b)))
     notes, factor, offset = [], 1.0, 0.0
     if not conn.suppress_unit_conversion:
         factor, offset = units.conversion(
@@ -282,6 +283,21 @@ def _resolve_one(conn: Connection, system: System, models: dict):
     resolved = ResolvedConnection(conn.start, conn.end, "Real", factor, offset,
                                   "" if note == "none" else note)
     return resolved, (str(conn), causalities, "Real", unit_text, note)
+
+
+#: FMI 2.0 sets and gets an Enumeration with fmi2SetInteger/fmi2GetInteger: on the
+#: wire both are an fmi2Integer, so they connect to each other
+WIRE_INTEGERS = {"Integer", "Enumeration"}
+
+
+def _items_note(a, b) -> str:
+    """What a connection into an Enumeration checks: the values its start may give
+    must be items of the end's type (checked at every set, where the FMU lists them)."""
+    if b.type != "Enumeration" or not b.items:
+        return "none"
+    if a.type == "Enumeration" and a.items and set(a.items.values()) <= set(b.items.values()):
+        return "none"
+    return f"values checked against the items of {b.declared or 'its enumeration'}"
 
 
 def _side(end: tuple[str, str], var) -> str:
@@ -371,8 +387,15 @@ def export_ssp(ssd_path: str | Path, out_path: str | Path) -> Exported:
         var = md.variables[var_name]
         old = comp.connectors.get(var_name)
         unit = var.unit or (old.unit if old is not None else None)
+        declared = None
+        if var.items and var.declared:   # SSP names the type: ssc:Enumeration name=
+            declared = var.declared
+            if system.enumerations.get(declared, var.items) != var.items:
+                declared = f"{comp_name}.{declared}"  # two FMUs' types of one name
+            system.enumerations[declared] = dict(var.items)
         comp.connectors[var_name] = Connector(var_name, var.causality, var.type,
-                                              unit if var.type == "Real" else None)
+                                              unit if var.type == "Real" else None,
+                                              declared)
         if unit and unit not in system.units and unit in md.units:
             system.units[unit] = md.units[unit]  # so the archive defines every unit it names
     common = common_parameter_set(system)

@@ -79,6 +79,10 @@ class Batch:
     def __init__(self, type_: str, vrs, out: np.ndarray | None = None):
         self.type = type_
         self.vrs = np.ascontiguousarray(vrs, dtype=np.uint32)
+        if type_ == "String":  # str objects, through fmi2GetString/fmi2SetString only
+            self.values = np.full(len(self.vrs), "", dtype=object)
+            self.c_args = None
+            return
         dtype = DTYPES[type_]
         if out is None:
             out = np.zeros(len(self.vrs), dtype=dtype)
@@ -178,9 +182,9 @@ class Slave(Protocol):
     @abstractmethod
     def batch(self, type_: str, vrs, out: np.ndarray | None = None) -> Batch:
         """A :class:`Batch` of value references ``vrs`` of FMI type ``type_`` (Real,
-        Integer, Enumeration, Boolean), its values in ``out`` if given; made once, then
-        passed to :meth:`get`/:meth:`set` at every exchange. Raises ValueError for an
-        ``out`` that does not fit."""
+        Integer, Enumeration, Boolean, String: str objects), its values in ``out`` if
+        given; made once, then passed to :meth:`get`/:meth:`set` at every exchange.
+        Raises ValueError for an ``out`` that does not fit."""
 
     @abstractmethod
     def get(self, batch: Batch) -> None:
@@ -484,11 +488,17 @@ class FmpySlave(Slave):
         return Batch(type_, vrs, out)
 
     def get(self, batch: Batch) -> None:
+        if batch.type == "String":
+            batch.values[:] = self.get_string(batch.vrs.tolist())
+            return
         status = self._get[batch.type](self._c, *batch.c_args)
         if status > WARNING:
             self._check(status, f"fmi2Get{batch.type}")
 
     def set(self, batch: Batch) -> None:
+        if batch.type == "String":
+            self.set_string(batch.vrs.tolist(), batch.values.tolist())
+            return
         status = self._set[batch.type](self._c, *batch.c_args)
         if status > WARNING:
             self._check(status, f"fmi2Set{batch.type}")

@@ -177,6 +177,9 @@ def _system(root: etree._Element, path: Path) -> System:
     for unit_el in root.findall("ssd:Units/ssc:Unit", NS):
         unit = _unit(unit_el)
         system.units[unit.name] = unit
+    for enum_el in root.findall("ssd:Enumerations/ssc:Enumeration", NS):
+        system.enumerations[enum_el.get("name")] = {
+            item.get("name"): int(item.get("value")) for item in enum_el.findall("ssc:Item", NS)}
     _default_experiment(root.find("ssd:DefaultExperiment", NS), system)
     for el in sys_el.findall("ssd:Elements/*", NS):
         if etree.QName(el).localname != "Component":
@@ -287,12 +290,13 @@ def _isolate(el, where: str) -> bool:
 
 
 def _connector(el: etree._Element) -> Connector:
-    type_, unit = None, None
+    type_, unit, declared = None, None, None
     for t in TYPES:
         t_el = el.find(f"ssc:{t}", NS)
         if t_el is not None:
             type_, unit = t, t_el.get("unit")
-    return Connector(el.get("name"), el.get("kind"), type_, unit)
+            declared = t_el.get("name") if t == "Enumeration" else None
+    return Connector(el.get("name"), el.get("kind"), type_, unit, declared)
 
 
 def _connection(el: etree._Element) -> Connection:

@@ -164,15 +164,22 @@ def _root(system: System, sources: dict[str, str], parameter_set: str | None = N
     base = _osp_base(system)
     multirate = base is not None and any(c.rate != 1 for c in system.components.values())
     ends = _connection_ends(system)
+    enumerations = dict(system.enumerations)
     for comp in system.components.values():
         _component(elements, comp, sources[comp.name], system, base if multirate else None,
-                   parameter_set, ends.get(comp.name, ()))
+                   parameter_set, ends.get(comp.name, ()), enumerations)
     if not len(elements):
         sys_el.remove(elements)
     if system.connections:
         conns = _e(sys_el, "ssd:Connections")
         for c in system.connections:
             _connection(conns, c)
+    if enumerations:
+        enums = _e(root, "ssd:Enumerations")
+        for name, items in enumerations.items():
+            enum = _e(enums, "ssc:Enumeration", name=name)
+            for item, value in items.items():
+                _e(enum, "ssc:Item", name=item, value=str(value))
     if system.units:
         units = _e(root, "ssd:Units")
         for u in system.units.values():
@@ -211,9 +218,12 @@ def _default_experiment(root, system: System, base: float | None) -> None:
 
 
 def _component(parent, comp: Component, source: str, system: System, base,
-               common: str | None, ends=()) -> None:
+               common: str | None, ends=(), enumerations=None) -> None:
     """``base``: the OSP base step where the system is multi-rate (a step hint for each
-    component), else None; ``ends``: the component's connection ends (``(name, kind)``)."""
+    component), else None; ``ends``: the component's connection ends (``(name, kind)``);
+    ``enumerations``: the SSD's enumeration types, which an Enumeration connector adds
+    its type to."""
+    enumerations = {} if enumerations is None else enumerations
     el = _e(parent, "ssd:Component", name=comp.name, type="application/x-fmu-sharedlibrary",
             source=source)
     connectors = _connectors(comp, ends)
@@ -221,7 +231,11 @@ def _component(parent, comp: Component, source: str, system: System, base,
         cs = _e(el, "ssd:Connectors")
         for c in connectors:
             cel = _e(cs, "ssd:Connector", name=c.name, kind=c.kind)
-            if c.type is not None:
+            if c.type == "Enumeration":
+                declared = _enumeration(comp, c, enumerations)
+                if declared is not None:   # else untyped: SSP needs the type's name
+                    _e(cel, "ssc:Enumeration", name=declared)
+            elif c.type is not None:
                 _e(cel, f"ssc:{c.type}", unit=c.unit if c.type == "Real" else None)
     _parameters(el, comp, system, common)
     if comp.rate != 1 or comp.isolate:
@@ -238,6 +252,30 @@ def _component(parent, comp: Component, source: str, system: System, base,
         osp = _e(anns, "ssc:Annotation", type=OSP_TYPE)
         etree.SubElement(osp, f"{{{OSP_NS}}}StepSizeHint").set(
             "value", repr(system.step * float(comp.rate)))
+
+
+def _enumeration(comp: Component, c: Connector, enumerations: dict) -> str | None:
+    """The name of an Enumeration connector's type, its items put into
+    ``enumerations`` (the SSD's ``ssd:Enumerations``): the connector's own if the
+    system defines it, else the FMU variable's declared type; None if neither is known
+    (an FMU that cannot be read, a type with no items)."""
+    if c.declared is not None and c.declared in enumerations:
+        return c.declared
+    from . import modeldesc
+    from .errors import CosimError
+
+    try:
+        var = modeldesc.read(comp.path if comp.path is not None else comp.source) \
+            .variables.get(c.name)
+    except (CosimError, OSError):
+        return None
+    if var is None or var.declared is None or not var.items:
+        return None
+    name = var.declared
+    if enumerations.get(name, var.items) != var.items:  # another type of the same name
+        name = f"{comp.name}.{name}"
+    enumerations[name] = dict(var.items)
+    return name
 
 
 def _connection_ends(system: System) -> dict[str, list[tuple[str, str]]]:

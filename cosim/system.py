@@ -78,8 +78,12 @@ class Connector:
 
     name: str
     kind: str  # input | output | parameter | calculatedParameter | inout
-    type: str | None = None  # Real | Integer | Boolean | String | None (unknown)
+    #: Real | Integer | Boolean | String | Enumeration | None (unknown)
+    type: str | None = None
     unit: str | None = None
+    #: an Enumeration's type: the ``name`` of ``ssc:Enumeration``, which names one of
+    #: the system's :attr:`System.enumerations` (SSP 1.0 requires it)
+    declared: str | None = None
 
 
 @dataclass
@@ -132,6 +136,9 @@ class System:
     components: dict[str, Component] = field(default_factory=dict)
     connections: list[Connection] = field(default_factory=list)
     units: dict[str, Unit] = field(default_factory=dict)
+    #: the enumeration types its connectors name (``ssd:Enumerations``):
+    #: ``{name: {item: value}}``
+    enumerations: dict[str, dict[str, int]] = field(default_factory=dict)
     start_time: float = 0.0
     stop_time: float | None = None
     step: float | None = None
