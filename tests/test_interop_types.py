@@ -103,6 +103,9 @@ def test_strings_are_exchanged_recorded_when_named_and_csv_quoted(kit, tmp_path)
     res = cosim.simulate(ssd, record=["a.text", "b.y"])
     assert res["a.text"].tolist() == [f"{prefix}{n}" for n in range(6)]
     assert res["b.y"].dtype == np.float64
+    from cosim.view.run import read_csv   # cosim view draws the numbers, not the texts
+
+    assert read_csv(tmp_path / "r.csv").names == ["b.length", "b.y", "a.count"]
 
 
 def test_the_default_recording_leaves_strings_out_with_a_note(kit, tmp_path):

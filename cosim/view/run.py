@@ -84,10 +84,11 @@ def _from_table(table, meta: dict, source: str) -> RunData:
     time = _numeric(table.column(0), source, "time").astype(np.float64)
     if len(time) == 0:
         raise ResultError(f"{source}: no samples")
-    signals = names[1:]
+    texts = set(meta.get("strings") or ())   # String columns (the sidecar's): no curve
+    signals = [n for n in names[1:] if n not in texts]
     values = np.empty((len(time), len(signals)), dtype=np.float32)
     for j, name in enumerate(signals):
-        values[:, j] = _numeric(table.column(j + 1), source, name)
+        values[:, j] = _numeric(table.column(name), source, name)
     columns = meta.get("columns") if isinstance(meta.get("columns"), dict) else {}
     units = {n: str(columns.get(n) or "") for n in signals}
     meta = {k: v for k, v in meta.items() if k != "columns"}
