@@ -148,7 +148,7 @@ class FixedStepAlgorithm:
             raise
         if not self.allow_nonfinite:
             self._refuse_non_finite_inputs()
-            self._refuse_non_finite_outputs(self.start)
+            self._watch_outputs()
         self._read_back(parameters or {})
         self.done = False
 
@@ -201,12 +201,21 @@ class FixedStepAlgorithm:
                 f"feeds {'.'.join(c.end)}{more}: an FMU gave a value that is not a finite "
                 f"number{then}")
 
+    def _watch_outputs(self):
+        """After initialization: watch every output read (:attr:`cosim.plan.Plan.watch`)
+        but those without a finite value from the start (nobody reads them: a NaN fed
+        on was refused just before), so that an output that *turns* NaN or infinite
+        stops the run; an output that has none from the start (a table's column it has
+        no data for) is recorded as it is."""
+        plan = self.plan
+        plan.watch[:] = 1
+        plan.watch[~np.isfinite(plan.y)] = 0
+
     def _refuse_non_finite_outputs(self, time):
-        """Every Real output read that is NaN or infinite (:attr:`cosim.plan.Get.check`)
-        stops the run, as it does in the micro-ticks, where the executor checks it."""
+        """Every watched Real output read that is NaN or infinite stops the run, as it
+        does in the micro-ticks, where the executor checks it."""
         for call in flat(self.plan.initial):
-            if isinstance(call, planmod.Get) and call.check and call.dst is None \
-                    and not np.isfinite(call.batch.values).all():
+            if isinstance(call, planmod.Get) and call.check and call.dst is None:
                 non_finite(self.plan, call, time)
 
     def _set_parameters(self, name, slave, values):

@@ -83,13 +83,26 @@ class PythonExecutor(Executor):
         self._phases = [(tuple(_stepper(s) for s in ph.steps), self._program(ph.calls))
                         for ph in plan.phases]
         self._runs = {}  # id of a tuple of calls -> (the tuple, its runners)
-        # every slot of y a Real get fills (Get.check) is checked once per micro-tick,
-        # the others (Integers, Booleans, String codes) are finite: y·0 is 0 or NaN
-        checked = any(isinstance(c, Get) and c.check for c in flat(plan.initial))
-        self._zero = np.zeros(len(plan.y)) if checked else None
+        # the slots of y the Real gets with Get.check fill, and plan.watch set, are
+        # checked once per micro-tick: 0·NaN and 0·inf are NaN (see _watched)
+        self._checked = [c for c in flat(plan.initial) if isinstance(c, Get) and c.check
+                         and c.dst is None]
+        self._watched = None
 
     def begin(self, t0: float) -> None:
         self.t0, self.tick, self.time = float(t0), 0, float(t0)
+        self._watched = None  # plan.watch is set in initialization: taken at the 1st tick
+
+    def _watch(self):
+        """``(slots, buffer, zeros)`` of the watched slots of ``y``, or None."""
+        if self._watched is None:
+            plan = self.plan
+            slots = [(c.batch.values.ctypes.data - plan.y.ctypes.data) // plan.y.itemsize + k
+                     for c in self._checked for k in range(len(c.batch))]
+            slots = np.array([s for s in slots if plan.watch[s]], dtype=np.intp)
+            self._watched = (slots, np.zeros(len(slots)), np.zeros(len(slots))) \
+                if len(slots) else ()
+        return self._watched or None
 
     def run_calls(self, calls, time: float) -> None:
         self.time = time
@@ -102,7 +115,9 @@ class PythonExecutor(Executor):
 
     def run_ticks(self, first: int, last: int) -> None:
         y, t0, delta = self.plan.y, self.t0, self.plan.delta
-        phases, cycle, zero = self._phases, self.plan.cycle, self._zero
+        phases, cycle = self._phases, self.plan.cycle
+        watched = self._watch()
+        slots, buf, zero = watched if watched is not None else (None, None, None)
         take, double = y.take, _double
         for m in range(first, last):
             steppers, program = phases[m % cycle]
@@ -135,7 +150,7 @@ class PythonExecutor(Executor):
                     self._non_finite(program)
                 raise
             # the outputs read (Get.check), once per tick: 0·NaN and 0·inf are NaN
-            if zero is not None and y.dot(zero) != 0.0:
+            if zero is not None and take(slots, out=buf).dot(zero) != 0.0:
                 self._non_finite(program)
         self.tick = max(first, last)
 
@@ -211,8 +226,7 @@ class PythonExecutor(Executor):
         a micro-tick's ``program``, in call order, that read a value that is no
         finite number (as the C loop stops right after that get), if there is one."""
         for call in flat(entry[5] for entry in program):
-            if isinstance(call, Get) and call.check and call.dst is None \
-                    and not np.isfinite(call.batch.values).all():
+            if isinstance(call, Get) and call.check and call.dst is None:
                 non_finite(self.plan, call, self.time)
 
     def _text_runner(self, call, exchange):
@@ -323,10 +337,14 @@ def flat(calls):
 
 def non_finite(plan: Plan, call: Get, time: float):
     """Raise :class:`~cosim.errors.NonFiniteOutput` for the first value of the Real
-    get ``call`` (its values are slots of ``plan.y``) that is not a finite number."""
+    get ``call`` (its values are slots of ``plan.y``) that is not a finite number and
+    is watched (:attr:`Plan.watch`); return if there is none."""
     values = call.batch.values
-    k = int(np.flatnonzero(~np.isfinite(values))[0])
     first = (values.ctypes.data - plan.y.ctypes.data) // plan.y.itemsize
+    bad = np.flatnonzero(~np.isfinite(values) & (plan.watch[first:first + len(values)] != 0))
+    if not len(bad):
+        return
+    k = int(bad[0])
     name = next(cv for cv, slot in plan.slot.items() if slot == first + k)
     raise NonFiniteOutput(name[0], name[1], float(values[k]), time)
 

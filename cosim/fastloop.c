@@ -8,8 +8,8 @@
  * gathering its values from the master's vector y first, an Integer or Boolean get
  * copying its values to their slots of y after (a set of Reals through a unit
  * conversion computes y * factor + offset, rounded after each operation as numpy
- * does; a Real get whose check is set stops the loop at a value that is NaN or
- * infinite). These are the calls, in the order, with the arithmetic, of the Python
+ * does; a Real get with a watch stops the loop at a watched value that is NaN
+ * or infinite). These are the calls, in the order, with the arithmetic, of the Python
  * executor in cosim/executor.py (which runs whatever this cannot: loops, non-Real
  * sets, instrumented slaves). A status above fmi2Warning stops the loop and is reported with where it
  * happened, for the Python side to raise the same error the Python executor would.
@@ -42,7 +42,8 @@ typedef struct {
     const intptr_t *dst;       /* an Integer/Boolean get: the slots of y it goes to */
     const double *factor;      /* a set through a conversion: y * factor + offset; */
     const double *offset;      /* else both NULL */
-    long long check;           /* a Real get: 1 to stop at a value that is not finite */
+    const unsigned char *watch; /* a Real get: per value, 1 to stop at one that is not
+                                  finite (its slots of the plan's watch); else NULL */
 } Xfer;
 
 typedef struct {
@@ -81,7 +82,7 @@ static const Layout layout[] = {
     FIELD(Stepper, time),
     SIZE(Xfer), FIELD(Xfer, fn), FIELD(Xfer, c), FIELD(Xfer, vr), FIELD(Xfer, n),
     FIELD(Xfer, values), FIELD(Xfer, src), FIELD(Xfer, dst), FIELD(Xfer, factor),
-    FIELD(Xfer, offset), FIELD(Xfer, check),
+    FIELD(Xfer, offset), FIELD(Xfer, watch),
     SIZE(Phase), FIELD(Phase, steppers), FIELD(Phase, n_steppers), FIELD(Phase, xfers),
     FIELD(Phase, n_xfers),
     SIZE(Failure), FIELD(Failure, tick), FIELD(Failure, kind), FIELD(Failure, index),
@@ -159,9 +160,9 @@ int pneusim_run_ticks(const Phase *phases, long long cycle, double *y, long long
             tally(timer, since);
             if (status > WARNING)
                 return fail(failure, tick, m, 2, i, status);
-            if (x->check)  /* before any set hands a NaN or inf on */
+            if (x->watch)  /* before any set hands a NaN or inf on */
                 for (size_t k = 0; k < x->n; k++)
-                    if (!isfinite(((const double *)x->values)[k]))
+                    if (x->watch[k] && !isfinite(((const double *)x->values)[k]))
                         return fail(failure, tick, m, 3, i, (int)k);
             if (x->dst)  /* fmi2Integer and fmi2Boolean are C ints */
                 for (size_t k = 0; k < x->n; k++)

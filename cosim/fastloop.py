@@ -49,7 +49,7 @@ class _Xfer(ctypes.Structure):
     _fields_ = [("fn", ctypes.c_void_p), ("c", ctypes.c_void_p), ("vr", ctypes.c_void_p),
                 ("n", ctypes.c_size_t), ("values", ctypes.c_void_p), ("src", ctypes.c_void_p),
                 ("dst", ctypes.c_void_p), ("factor", ctypes.c_void_p),
-                ("offset", ctypes.c_void_p), ("check", ctypes.c_longlong)]
+                ("offset", ctypes.c_void_p), ("watch", ctypes.c_void_p)]
 
 
 class _Phase(ctypes.Structure):
@@ -155,7 +155,7 @@ class CExecutor(PythonExecutor):
         lib = library()
         if lib is None:
             return None
-        phases = [_c_phase(ph) for ph in plan.phases]
+        phases = [_c_phase(ph, plan) for ph in plan.phases]
         if any(ph is None for ph in phases):
             return None
         return cls(plan, lib, phases)
@@ -242,7 +242,7 @@ class CExecutor(PythonExecutor):
         fail(phase.calls[f.index], f.status)
 
 
-def _c_phase(phase):
+def _c_phase(phase, plan):
     """``(steppers, xfers, arrays to keep)`` of a phase for the C loop; None if some
     call of it is not a raw ctypes call the C loop makes."""
     steppers, xfers, keep = [], [], []
@@ -280,8 +280,11 @@ def _c_phase(phase):
         arrays += [None, None] if conv is None else [
             np.ascontiguousarray(a, dtype=np.float64) for a in (conv.factor, conv.offset)]
         keep += [a for a in arrays if a is not None]
-        check = int(isinstance(c, Get) and c.check and dst is None)
+        watch = None  # a checked Real get: its values' bytes of plan.watch
+        if isinstance(c, Get) and c.check and dst is None:
+            watch = plan.watch.ctypes.data + (b.values.ctypes.data - plan.y.ctypes.data) \
+                // plan.y.itemsize
         xfers.append(_Xfer(addr, c.raw.instance.value, b.vrs.ctypes.data, len(b),
                            b.values.ctypes.data,
-                           *(None if a is None else a.ctypes.data for a in arrays), check))
+                           *(None if a is None else a.ctypes.data for a in arrays), watch))
     return steppers, xfers, keep

@@ -161,6 +161,12 @@ class Plan:
     texts: Texts
     #: the recorded String variables, ``component.variable``
     string_columns: tuple = ()
+    #: one byte per slot of ``y``: 1 where a checked get (:attr:`Get.check`) stops the
+    #: run at a value that is not finite; the algorithm clears it, after
+    #: initialization, for an output nobody reads that has no finite value from the
+    #: start (a table's column it has no data for): what is checked is an output that
+    #: turns NaN or infinite
+    watch: np.ndarray = None
 
 
 def periods(rates: dict) -> tuple[int, dict]:
@@ -214,7 +220,7 @@ class _Builder:
             phases=tuple(self._phase(r) for r in range(cycle)),
             initial=self._calls(everyone, jacobi=False),
             full=self._calls(everyone, jacobi=self.jacobi),
-            schedule=self.schedule, texts=Texts(),
+            schedule=self.schedule, texts=Texts(), watch=np.ones(len(self.y), dtype=np.uint8),
             string_columns=tuple(f"{c}.{v}" for c, v in self.record
                                  if self._type(c, v) == "String"))
 

@@ -144,15 +144,31 @@ def test_allow_nonfinite_goes_on_as_fmpy_does(kit, tmp_path):
 
 def test_a_recorded_output_nobody_reads_stops_it_too_and_the_api_raises(kit, tmp_path):
     s = System("alone", stop_time=1.0, step=0.1)
-    s.add_component("bad", str(kit["NanAt"]), parameters={"t_bad": 0.0, "kind": 1})
-    with pytest.raises(NonFiniteOutput) as exc:     # from the start: after initialization
+    s.add_component("bad", str(kit["NanAt"]), parameters={"t_bad": 0.55, "kind": 1})
+    with pytest.raises(NonFiniteOutput) as exc:
         cosim.simulate(s)
-    assert (exc.value.component, exc.value.variable, exc.value.time) == ("bad", "y", 0.0)
-    assert exc.value.value == math.inf
+    assert (exc.value.component, exc.value.variable) == ("bad", "y")
+    assert (exc.value.time, exc.value.value) == (pytest.approx(0.6), math.inf)
     s.components["bad"].parameters["t_bad"] = 0.95  # the shortened last step, 0.9 .. 0.95
     with pytest.raises(NonFiniteOutput) as exc:
         cosim.simulate(s, stop=0.95)
     assert exc.value.time == pytest.approx(0.95)
+
+
+def test_an_output_without_a_value_from_the_start_is_recorded_as_it_is(kit, tmp_path):
+    """What is checked is an output that *turns* NaN: one that has none from the start
+    and feeds nobody (a table's column it has no data for) is recorded as it is; fed
+    to another FMU, it is refused after initialization, naming where it goes."""
+    s = System("alone", stop_time=0.3, step=0.1)
+    s.add_component("bad", str(kit["NanAt"]), parameters={"t_bad": 0.0})
+    res = cosim.simulate(s)
+    assert len(res["time"]) == 4 and np.isnan(res["bad.y"]).all()
+    np.testing.assert_array_equal(res["bad.z"], 1.0)
+    s.add_component("sink", str(kit["Block"]))
+    s.connect("bad.y", "sink.u")
+    with pytest.raises(cosim.CosimError) as exc:
+        cosim.simulate(s)
+    assert str(exc.value).startswith("after initialization, output bad.y = nan feeds sink.u")
 
 
 def test_the_c_and_the_python_loop_stop_at_the_same_place(kit, tmp_path):
