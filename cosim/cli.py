@@ -85,7 +85,7 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--isolate", metavar="NAME[,NAME]|all",
                      help="run these components' FMUs each in a process of its own: a "
                           "crash or hang of one ends the run cleanly (exit 3)")
-    run.add_argument("--step-timeout", type=_positive, metavar="SECONDS",
+    run.add_argument("--step-timeout", type=_positive("step timeout"), metavar="SECONDS",
                      help="kill an isolated FMU that takes longer than this to answer "
                           "a call (a step), and end the run")
     run.add_argument("--allow-nonfinite", action="store_true",
