@@ -166,6 +166,33 @@ def main(argv=None) -> int:
             return 0
 
 
+def entry() -> None:
+    """The ``cosim`` process: :func:`main`, then the end of the process without the
+    C-level exit handlers of the FMU libraries it loaded.
+
+    An FMU's library may crash in its destructor at ``exit()`` after a run that went
+    well (PythonFMU 0.7.0 does, intermittently: "corrupted double-linked list", a
+    use-after-free of its interpreter state), turning a completed run into SIGABRT.
+    Everything the run made is written by then (the CSV block by block, the sidecar
+    whole): so the output streams are flushed, the interpreter's own exit functions
+    run (temporary directories, weakref finalizers, logging), non-daemon threads are
+    joined, and the process ends with ``os._exit`` and :func:`main`'s status."""
+    import atexit
+    import threading
+
+    status = main()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a closed pipe: nothing more to say there
+            pass
+    for thread in threading.enumerate():
+        if thread is not threading.main_thread() and not thread.daemon:
+            thread.join()
+    atexit._run_exitfuncs()
+    os._exit(status if isinstance(status, int) else 1)
+
+
 def _interrupted(exc) -> int:
     """A run stopped by a signal: one line, and 128 + the signal's number (130 for
     SIGINT, 143 for SIGTERM), as a shell reports a process the signal ended."""

@@ -53,3 +53,30 @@ def test_a_crash_outside_the_fmus_says_so(tmp_path):
     assert proc.returncode == -signal.SIGSEGV
     assert ("cosim: fatal: SIGSEGV (segmentation fault) outside the FMUs (in the master or "
             "a library it uses)") in proc.stderr
+
+
+def test_a_library_that_crashes_at_exit_leaves_a_completed_run_completed(built, tmp_path):
+    """An FMU library whose destructor aborts when the process ends (as PythonFMU
+    0.7.0's does, intermittently) kills a plain Python host after the run; cosim run
+    ends its process without the libraries' exit handlers: exit 0, every row, the
+    sidecar completed, its temporary directories gone."""
+    import os
+    import subprocess
+    import sys
+
+    ssd = faulty.system(tmp_path / "s.ssd", built, fault=8, t_fault=0.0, stop=0.2)
+    plain = subprocess.run([sys.executable, "-c", "import sys, cosim; "
+                            "cosim.simulate(sys.argv[1], stop=0.01); print('ran')", str(ssd)],
+                           env=faulty.env(), capture_output=True, text=True, timeout=120)
+    assert plain.stdout.strip() == "ran" and plain.returncode == -signal.SIGABRT, plain.stderr
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    proc = faulty.cosim_run(ssd, "--out", "r.csv", cwd=tmp_path, env_extra={"TMPDIR": str(tmp)})
+    code, out, err = faulty.finished(proc)
+    assert code == 0, err
+    assert "201 samples to t = 0.2 s" in out
+    rows = np.array(faulty.rows(tmp_path / "r.csv"))
+    np.testing.assert_allclose(rows[:, 0], np.arange(201) * 1e-3, atol=1e-12)
+    assert faulty.sidecar(tmp_path / "r.csv")["status"] == "completed"
+    # the cache (<tmp>/cosim-<uid>, kept on purpose) and no temporary directory
+    assert [p.name for p in tmp.iterdir()] == [f"cosim-{os.getuid()}"]

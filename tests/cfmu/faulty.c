@@ -9,9 +9,13 @@
  *   6 flood      logs one message of flood_bytes bytes (a dump of its state), fmi2OK
  *   7 chatter    logs the same warning at every step, and one with the step count
  *                every 100 steps, fmi2OK
+ *   8 exit crash steps right, but pins its library (RTLD_NODELETE, as PythonFMU's
+ *                GNU-unique symbols do) and aborts in its destructor when the process
+ *                ends: a library that crashes at exit() after a run that went well
  * Every step sleeps step_sleep seconds first (a slow model). y = t at the end of the
  * step, echo = u (feedthrough), n = the steps taken. */
-#define _POSIX_C_SOURCE 199309L
+#define _GNU_SOURCE
+#include <dlfcn.h>
 #include <signal.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -21,6 +25,23 @@
 #include "fmi2_cs.h"
 
 static void model_reset(Instance *m) { (void)m; }
+
+/* fault 8: set by a step, read when the process ends */
+static int abort_at_exit = 0;
+
+__attribute__((destructor)) static void at_the_end_of_the_process(void)
+{
+    if (abort_at_exit)
+        abort();
+}
+
+static void pin_this_library(void)
+{
+    Dl_info info;
+    if (!abort_at_exit && dladdr((void *)pin_this_library, &info) && info.dli_fname)
+        dlopen(info.dli_fname, RTLD_NOW | RTLD_NODELETE);
+    abort_at_exit = 1;
+}
 
 static void model_outputs(Instance *m)
 {
@@ -74,6 +95,9 @@ static fmi2Status model_step(Instance *m, double t, double h)
             LOG(m, fmi2Warning, "logStatusWarning", "solver tolerance not met");
             if (m->i[V_n] % 100 == 0)
                 LOG(m, fmi2Warning, "logStatusWarning", "%d steps, t = %.3f s", m->i[V_n], t);
+            break;
+        case 8:
+            pin_this_library();
             break;
         }
     }
