@@ -170,6 +170,9 @@ class IsolatedSlave(Slave):
     def set_string(self, vrs, values) -> None:
         self._control("set_string", list(vrs), list(values), what="fmi2SetString")
 
+    def get_string(self, vrs) -> list[str]:
+        return self._control("get_string", list(vrs), what="fmi2GetString")
+
     def do_step(self, t: float, h: float) -> None:
         refs = self._prefetch
         ops = [*self._pending, b"t" + _STEP.pack(t, h), *(b"g" + _ID.pack(r) for r in refs)]
@@ -432,6 +435,9 @@ class _Child:
 
     def do_set_string(self, vrs, values):
         self.slave.set_string(vrs, values)
+
+    def do_get_string(self, vrs):
+        return self.slave.get_string(vrs)
 
     def do_reset(self):
         self.slave.reset()
