@@ -34,7 +34,7 @@ def assert_user_error(proc, *fragments):
 def test_the_console_script_is_declared():
     scripts = {e.name: e.value for e in importlib.metadata.entry_points(group="console_scripts")
                if e.name in ("cosim", "pneusim")}
-    assert scripts == {"cosim": "cosim.cli:main", "pneusim": "examples.cli:main"}
+    assert scripts == {"cosim": "cosim.cli:entry", "pneusim": "examples.cli:main"}
 
 
 @pytest.mark.parametrize("command", ["build", "paper"])
