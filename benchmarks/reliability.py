@@ -33,6 +33,7 @@ import time
 from pathlib import Path
 
 from benchmarks.timing import ROOT, python_cmd, run_process
+from benchmarks.worker import StepClock
 
 PNEUMATIC = ROOT / "examples" / "quarter_car_pneumatic.ssd"
 PARTS = ("isolation", "memory", "setup", "signals")
@@ -40,36 +41,10 @@ PARTS = ("isolation", "memory", "setup", "signals")
 
 # -- one run each, in a worker process -----------------------------------------------
 
-class _Clock:
-    """Observer: wall and thread-CPU time of the first and the last sample."""
-
-    def __init__(self):
-        self.first = self.last = self.cpu_first = self.cpu_last = None
-        self.samples = 0
-
-    def start(self, columns, units, meta):
-        pass
-
-    def observe(self, t, values):
-        now, cpu = time.perf_counter(), time.thread_time()
-        if self.first is None:
-            self.first, self.cpu_first = now, cpu
-        self.last, self.cpu_last = now, cpu
-        self.samples += 1
-
-    def observe_block(self, times, rows):
-        if len(times):
-            self.observe(times[-1], rows[-1])
-            self.samples += len(times) - 1
-
-    def finish(self, error):
-        pass
-
-
 def _isolation_run(stop, isolate):
     import cosim
 
-    clock = _Clock()
+    clock = StepClock()
     cosim.simulate(PNEUMATIC, stop=stop, isolate=isolate or None, observers=[clock])
     steps = clock.samples - 1
     return {"wall_us": 1e6 * (clock.last - clock.first) / steps,
@@ -101,7 +76,7 @@ def _setup_run(n, fmu_dir):
             s.connect(f"b{i - 1}.y", f"b{i}.u")
         else:
             s.components[f"b{i}"].parameters["u"] = 1.0
-    clock = _Clock()
+    clock = StepClock()
     t0, cpu0 = time.perf_counter(), time.thread_time()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
