@@ -35,3 +35,17 @@ def pytest_make_collect_report(collector):
         rep.outcome = "failed"
         rep.longrepr = (f"{collector.nodeid}: skipped while collected, which "
                         f"PNEUSIM_STRICT=1 makes a failure: {_why(rep.longrepr)}")
+
+
+@pytest.fixture(scope="module")
+def client():
+    """A local Dask cluster of two worker processes and a client of it (the studies'
+    tests), one per test module."""
+    from distributed import Client
+
+    from cosim.studies.engine import local_cluster
+
+    cluster = local_cluster(2, dashboard=":0")
+    with Client(cluster) as c:
+        yield c
+    cluster.close()

@@ -7,23 +7,12 @@ import pytest
 
 import cosim
 from cosim.studies import from_dict
-from cosim.studies.engine import local_cluster
 from cosim.studies.prepare import prepare
 from examples.studies.figures import TABLE_I, smallest_delivery
 from tests.fresh import ROOT
 
 STUDIES = ROOT / "examples" / "studies"
 NAMES = ["lqr_tradeoff", "road_classes", "reservoir_sizing"]
-
-
-@pytest.fixture(scope="module")
-def client():
-    from distributed import Client
-
-    cluster = local_cluster(2, dashboard=":0")
-    with Client(cluster) as c:
-        yield c
-    cluster.close()
 
 
 def _shrunk(name):

@@ -12,7 +12,6 @@ import pyarrow.parquet as pq
 import pytest
 
 import cosim
-from cosim.studies.engine import local_cluster
 from tests.fresh import ROOT, run_fresh
 from tests.study_tasks import CASE_KPIS
 
@@ -21,16 +20,6 @@ KPIS = {"a_w": ("models.metrics:kpi_weighted_rms", {"column": "car.a_s"}),
         "dtl": ("models.metrics:kpi_dynamic_tyre_load", {}),
         "travel": ("models.metrics:kpi_peak", {"column": "car.defl"})}
 STOP = 0.3
-
-
-@pytest.fixture(scope="module")
-def client():
-    from distributed import Client
-
-    cluster = local_cluster(2, dashboard=":0")
-    with Client(cluster) as c:
-        yield c
-    cluster.close()
 
 
 def _study(**keys):
