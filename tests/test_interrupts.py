@@ -140,3 +140,58 @@ def test_a_run_of_more_than_1e8_steps_says_how_many_before_it_starts(tmp_path):
     proc.send_signal(signal.SIGINT)
     code, _, err = faulty.finished(proc)
     assert code == 130 and err.strip().splitlines()[-1].startswith("cosim: interrupted by SIGINT")
+
+
+#: A PythonFMU unit that signals its own process inside its constructor (that is, inside
+#: fmi2Instantiate), then notes that the constructor ran to its end.
+SIGNAL_IN_CONSTRUCTOR = '''
+import os, signal
+from pythonfmu import Fmi2Causality, Fmi2Slave, Real
+
+
+class SignalInit(Fmi2Slave):
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.y = 0.0
+        self.register_variable(Real("y", causality=Fmi2Causality.output))
+        if kwargs.get("instance_name") != "dummyInstance":  # not while being built
+            os.kill(os.getpid(), signal.SIGINT)
+            total = sum(range(100000))  # bytecode to run after the signal
+            with open(os.environ["SIGNAL_INIT_NOTE"], "a") as f:
+                f.write(f"{kwargs['instance_name']} {total}\\n")
+
+    def do_step(self, t, h):
+        self.y = t + h
+        return True
+'''
+
+
+def test_a_signal_inside_an_fmus_instantiation_is_raised_after_it(tmp_path):
+    """Each instantiation completes (PythonFMU's constructor is not cut short, its error
+    path never taken because of a signal), then the run ends interrupted, nothing
+    written, no temporary directory left, the instances freed."""
+    import subprocess
+    import sys
+
+    script = tmp_path / "signalinit.py"
+    script.write_text(SIGNAL_IN_CONSTRUCTOR)
+    subprocess.run([str(Path(sys.executable).with_name("pythonfmu")), "build", "-f",
+                    str(script), "-d", str(tmp_path)], check=True, capture_output=True,
+                   cwd=tmp_path, timeout=300)
+    import cosim
+
+    s = cosim.System("s", stop_time=1.0, step=0.01)
+    for name in ("a", "b"):
+        s.add_component(name, str(tmp_path / "SignalInit.fmu"))
+    ssd = cosim.save(s, tmp_path / "s.ssd")
+    note, tmp = tmp_path / "note.txt", tmp_path / "tmp"
+    tmp.mkdir()
+    proc = faulty.cosim_run(ssd, "--stop", 1, "--step", 0.01, "--out", tmp_path / "r.csv",
+                            env_extra={"SIGNAL_INIT_NOTE": str(note), "TMPDIR": str(tmp),
+                                       "COSIM_CACHE": str(tmp_path / "cache")})
+    code, _, err = faulty.finished(proc)
+    assert code == 130, err
+    assert err.strip().splitlines()[-1].startswith("cosim: interrupted by SIGINT"), err
+    assert "Traceback" not in err and "error" not in err, err
+    assert note.read_text().split() == ["a", "4999950000", "b", "4999950000"]
+    assert not (tmp_path / "r.csv").exists() and list(tmp.iterdir()) == []
