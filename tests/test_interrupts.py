@@ -37,7 +37,8 @@ def _start(kind, slow_c, out: Path, tmp: Path):
     if kind == "python loop":
         env["COSIM_FASTLOOP"] = "0"
     system = slow_c if kind == "C FMU step" else QUARTER_CAR
-    return faulty.cosim_run(system, "--stop", 60, "--out", out, env_extra=env)
+    # an hour of simulated time: every run is still going when its signal comes
+    return faulty.cosim_run(system, "--stop", 3600, "--out", out, env_extra=env)
 
 
 def _check(kind, sig, proc, signalled_at, out: Path, tmp: Path):
