@@ -254,7 +254,8 @@ def _simulate(system_or_path, stop, step, params, record, algorithm, csv, progre
     for w in guards.warnings:
         warnings.warn(warning_text(w), CosimWarning, stacklevel=3)
     columns = alg.columns if shown is None else alg.columns[:shown]
-    units = {"time": "s", **{c: alg.units[c] for c in columns if c in alg.units}}
+    known = alg.units  # a property that builds the dict: once, not per column
+    units = {"time": "s", **{c: known[c] for c in columns if c in known}}
     if memory is not None:
         return Results(memory.data, units, meta)
     return Results(None, units, meta, csv=csv.path, columns=columns, samples=csv.rows,
