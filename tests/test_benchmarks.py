@@ -78,6 +78,23 @@ def test_rounds_respect_repeats_budget_and_failures():
     assert out["f"] == [1, 3] and failed == {"f": "crash"}  # kept going after the crash
 
 
+def test_compare_interleaves_the_revisions_and_reads_cpu_per_step(monkeypatch, tmp_path):
+    from benchmarks import compare
+
+    order = []
+    cpu = {"a": iter([0.90, 0.70, 0.80]), "b": iter([0.75, 0.85, 0.95])}
+
+    def fake_run(tree, system, stop):
+        order.append(tree.name)
+        return {"stepping_cpu": next(cpu[tree.name]), "samples": 10001, "columns": 26}
+    monkeypatch.setattr(compare, "checkout", lambda rev, base: tmp_path / rev)
+    monkeypatch.setattr(compare, "run", fake_run)
+    res = compare.compare(["a", "b"], rounds=3)
+    assert order == ["a", "b", "a", "b", "a", "b"]  # A B A B: a drift falls on both
+    assert res["a"]["min_us"] == pytest.approx(70.0) and res["a"]["median_us"] == pytest.approx(80.0)
+    assert res["b"]["min_us"] == pytest.approx(75.0) and res["b"]["median_us"] == pytest.approx(85.0)
+
+
 def test_fmi_clock_sums_by_name():
     c = FmiClock()
     for name, dt in (("fmi2DoStep", 1.0), ("fmi2GetReal", 0.25), ("fmi2DoStep", 0.5),

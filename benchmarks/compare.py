@@ -1,0 +1,89 @@
+"""The same run at other commits: is a change within the benchmark's noise?
+
+    python -m benchmarks.compare REV [REV ...] [--system SSD] [--stop 10] [--rounds 5]
+
+Each revision (and the working tree, ``HEAD`` by default last) is checked out as a
+detached git worktree under ``out/compare/<sha>``, its FMUs built by its own
+``fmus.build`` with this venv's Python, and :mod:`benchmarks.worker` ``master`` run from
+it (its ``cosim``, ``models`` and ``fmus`` first on ``PYTHONPATH``). The rounds
+interleave the revisions (A B C A B C ...), so a drift of the machine falls on all of
+them alike; each row gives the stepping phase's CPU time of the master's thread per base
+step, minimum and median over the rounds. On a shared machine read the minimum: it is the
+run least disturbed by the others.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+from pathlib import Path
+
+from benchmarks.timing import ROOT, run_process
+
+
+def _git(*args, cwd=ROOT) -> str:
+    return subprocess.run(["git", *args], cwd=cwd, check=True, capture_output=True,
+                          text=True).stdout.strip()
+
+
+def checkout(rev: str, base: Path) -> Path:
+    """A worktree of ``rev`` with its FMUs built (reused if there already)."""
+    sha = _git("rev-parse", "--short=10", f"{rev}^{{commit}}")
+    tree = base / sha
+    if not (tree / ".git").exists():
+        base.mkdir(parents=True, exist_ok=True)
+        _git("worktree", "add", "--detach", str(tree), sha)
+    if not (tree / "build" / "fmus" / ".built").exists():
+        subprocess.run([sys.executable, "-m", "fmus.build", "--out", "build/fmus"],
+                       cwd=tree, check=True, capture_output=True, text=True,
+                       env={**os.environ, "PYTHONPATH": str(tree)})
+        (tree / "build" / "fmus" / ".built").touch()
+    return tree
+
+
+def run(tree: Path, system: str, stop: float) -> dict:
+    cmd = [sys.executable, "-m", "benchmarks.worker", "master", system, "--stop", str(stop)]
+    env = {**os.environ, "PYTHONPATH": str(tree), "OPENBLAS_NUM_THREADS": "1"}
+    return run_process(cmd, cwd=tree, env=env, timeout=1800)[2]
+
+
+def compare(revs, system="examples/quarter_car_pneumatic.ssd", stop=10.0, rounds=5,
+            base=None) -> dict:
+    """``{rev: {"min_us", "median_us", "runs_us", "columns"}}``: stepping CPU per step."""
+    base = Path(base or ROOT / "out" / "compare")
+    trees = {rev: (ROOT if rev == "." else checkout(rev, base)) for rev in revs}
+    runs = {rev: [] for rev in revs}
+    columns = {}
+    for _ in range(rounds):
+        for rev, tree in trees.items():
+            r = run(tree, system, stop)
+            runs[rev].append(1e6 * r["stepping_cpu"] / (r["samples"] - 1))
+            columns[rev] = r["columns"]
+    return {rev: {"min_us": min(v), "median_us": statistics.median(v), "runs_us": v,
+                  "columns": columns[rev]} for rev, v in runs.items()}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m benchmarks.compare", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("revs", nargs="+", help="git revisions ('.': this working tree)")
+    ap.add_argument("--system", default="examples/quarter_car_pneumatic.ssd")
+    ap.add_argument("--stop", type=float, default=10.0)
+    ap.add_argument("--rounds", type=int, default=5)
+    ap.add_argument("--out", help="where the worktrees go (default out/compare)")
+    args = ap.parse_args(argv)
+    res = compare(args.revs, args.system, args.stop, args.rounds, args.out)
+    print(f"{args.system}, {args.stop:g} s, stepping CPU per base step over "
+          f"{args.rounds} interleaved rounds (load {os.getloadavg()[0]:.1f} at the end)")
+    print("| revision | min µs | median µs | recorded columns |\n|---|---|---|---|")
+    for rev, r in res.items():
+        print(f"| {rev} | {r['min_us']:.1f} | {r['median_us']:.1f} | {r['columns']} |")
+    print(json.dumps(res))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
