@@ -48,17 +48,34 @@ def compiled(source: Path, dll=ctypes.CDLL):
 
 
 def _compile(so: Path, source: Path) -> bool:
-    """Compile ``source`` into ``so``; False if it cannot be compiled. Interrupted (a
-    signal), gcc is terminated, not killed: it removes its temporary files then."""
+    """Compile ``source`` into ``so``; False if it cannot be compiled.
+
+    The compiler runs in a process group of its own with a temporary directory of its
+    own (``TMPDIR``), removed afterwards: interrupted (a signal), the whole group is
+    terminated (the driver and its cc1, as, collect2), and what any of them left in
+    that directory goes with it (a terminated driver alone left collect2's
+    ``*.cdtor.c`` files in the user's ``TMPDIR``)."""
+    import signal
+    import tempfile
+
     cc = shutil.which(os.environ.get("CC", "gcc"))
     if cc is None:
         return False
-    proc = subprocess.Popen([cc, *CFLAGS, "-o", str(so), str(source)],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    scratch = tempfile.mkdtemp(prefix="cosim-cc-")
     try:
-        proc.wait()
-    except BaseException:
-        proc.terminate()
-        proc.wait()
-        raise
-    return proc.returncode == 0
+        proc = subprocess.Popen([cc, *CFLAGS, "-o", str(so), str(source)],
+                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                                env={**os.environ, "TMPDIR": scratch},
+                                start_new_session=True)
+        try:
+            proc.wait()
+        except BaseException:
+            try:
+                os.killpg(proc.pid, signal.SIGTERM)
+            except ProcessLookupError:
+                pass
+            proc.wait()
+            raise
+        return proc.returncode == 0
+    finally:
+        shutil.rmtree(scratch, ignore_errors=True)
