@@ -660,13 +660,17 @@ class _Slaves:
                         IsolatedSlave(name, md, self.dirs[md.path], self.log, self.timeout)
                         if name in self.isolated
                         else FmpySlave(name, md, self.dirs[md.path], self.log))
-            # A signal does not cut an instantiation short: it is raised once every
-            # instance is made (and then freed). PythonFMU runs the unit's import and
-            # constructor inside fmi2Instantiate, and its error path after an exception
-            # there is the least exercised of its code (a SIGSEGV once in ~500 start-ups
-            # signalled here); a third signal still ends the process at once.
-            with interrupts.deferred():
-                for slave in self.slaves.values():
+            # A signal does not cut an instantiation in this process short: it is
+            # raised once that instance is made (and then freed). PythonFMU runs the
+            # unit's import and constructor inside fmi2Instantiate, and its error path
+            # after an exception there is the least exercised of its code (a SIGSEGV
+            # once in ~500 start-ups signalled here). An isolated one is waited for
+            # on a socket, a wait that a signal interrupts.
+            for slave in self.slaves.values():
+                if isinstance(slave, IsolatedSlave):
+                    slave.instantiate()
+                    continue
+                with interrupts.deferred():
                     slave.instantiate()
         except BaseException:
             self.__exit__(None, None, None)

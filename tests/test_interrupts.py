@@ -78,13 +78,19 @@ def test_twenty_runs_signalled_at_random_times_all_end_interrupted(slow_c, tmp_p
             out = tmp_path / f"run{i}" / "r.csv"
             proc = _start(kind, slow_c, out, tmp)
             started.append((kind, sig, delay, proc, out, tmp))
-        for kind, sig, delay, proc, out, tmp in started:
-            assert faulty.wait_for(lambda: faulty.handles_sigterm(proc.pid)
-                                   or proc.poll() is not None)
-            time.sleep(delay)
-            assert proc.poll() is None, f"{kind}: the run ended before the signal"
-            os.kill(proc.pid, sig)
-            seen[_check(kind, sig, proc, time.monotonic(), out, tmp)] += 1
+        try:
+            for kind, sig, delay, proc, out, tmp in started:
+                assert faulty.wait_for(lambda: faulty.handles_sigterm(proc.pid)
+                                       or proc.poll() is not None)
+                time.sleep(delay)
+                assert proc.poll() is None, f"{kind}: the run ended before the signal"
+                os.kill(proc.pid, sig)
+                seen[_check(kind, sig, proc, time.monotonic(), out, tmp)] += 1
+        finally:  # a failed check leaves no hour-long run behind
+            for *_, proc, _, _ in started:
+                if proc.poll() is None:
+                    proc.kill()
+                    proc.wait()
     assert seen["start-up"] and seen["run"], seen  # both places were hit
 
 
@@ -168,9 +174,9 @@ class SignalInit(Fmi2Slave):
 
 
 def test_a_signal_inside_an_fmus_instantiation_is_raised_after_it(tmp_path):
-    """Each instantiation completes (PythonFMU's constructor is not cut short, its error
-    path never taken because of a signal), then the run ends interrupted, nothing
-    written, no temporary directory left, the instances freed."""
+    """The instantiation under way completes (PythonFMU's constructor is not cut short,
+    its error path never taken because of a signal), then the run ends interrupted
+    before the next one, nothing written, no temporary directory left."""
     import subprocess
     import sys
 
@@ -194,5 +200,42 @@ def test_a_signal_inside_an_fmus_instantiation_is_raised_after_it(tmp_path):
     assert code == 130, err
     assert err.strip().splitlines()[-1].startswith("cosim: interrupted by SIGINT"), err
     assert "Traceback" not in err and "error" not in err, err
-    assert note.read_text().split() == ["a", "4999950000", "b", "4999950000"]
+    # a's constructor ran to its end; the signal was raised then, before b was made
+    assert note.read_text().split() == ["a", "4999950000"]
     assert not (tmp_path / "r.csv").exists() and list(tmp.iterdir()) == []
+
+
+def test_a_signal_while_the_masters_c_library_compiles_leaves_no_compiler_files(
+        tmp_path, monkeypatch):
+    """The compiler (here a script that writes a temporary file and starts a child of
+    its own, as gcc's driver starts collect2) is terminated with its process group,
+    and its temporary directory goes: the user's TMPDIR is as it was."""
+    import tempfile
+    import threading
+
+    from cosim import clib, interrupts
+
+    user_tmp, notes = tmp_path / "tmp", tmp_path / "notes"
+    user_tmp.mkdir(), notes.mkdir()
+    cc = tmp_path / "cc"
+    cc.write_text("#!/bin/sh\n"
+                  f"echo x > \"$TMPDIR/cc1234.cdtor.c\"\nsleep 60 &\necho $! > {notes}/child\n"
+                  f"touch {notes}/ready\nwait\n")
+    cc.chmod(0o755)
+    monkeypatch.setenv("CC", str(cc))
+    monkeypatch.setattr(tempfile, "tempdir", str(user_tmp))
+    source = tmp_path / "x.c"
+    source.write_text("int x;\n")
+
+    def signal_when_ready():
+        faulty.wait_for(lambda: (notes / "ready").exists())
+        os.kill(os.getpid(), signal.SIGINT)
+    with interrupts.handling():
+        threading.Thread(target=signal_when_ready, daemon=True).start()
+        with pytest.raises(interrupts.Interrupted):
+            clib._compile(tmp_path / "x.so", source)
+    child = int((notes / "child").read_text())
+    assert faulty.wait_for(lambda: not Path(f"/proc/{child}").exists()
+                           or "Z" in Path(f"/proc/{child}/stat").read_text().split()[2],
+                           timeout=10)
+    assert list(user_tmp.iterdir()) == []
