@@ -11,6 +11,7 @@ components took 16 s to set up and minutes more to end). The seconds are
 """
 from __future__ import annotations
 
+import os
 import sys
 import warnings
 from pathlib import Path
@@ -20,7 +21,7 @@ import pytest
 import cosim
 from tests import cfmu
 
-COSIM = str(Path(cosim.__file__).parent)
+COSIM = str(Path(cosim.__file__).parent) + os.sep
 
 
 def _blocks(n, fmu):
@@ -47,11 +48,12 @@ def _lines_of_cosim(system) -> tuple[int, object]:
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the unconnected inputs' warnings
+        previous = sys.gettrace()  # a coverage tool's or a debugger's: put back after
         sys.settrace(enter)
         try:
             res = cosim.simulate(system)
         finally:
-            sys.settrace(None)
+            sys.settrace(previous)
     return count[0], res
 
 
@@ -62,10 +64,11 @@ def block(tmp_path_factory):
 
 def test_the_masters_work_for_a_run_is_linear_in_the_components(block):
     small, big = 50, 400
+    _lines_of_cosim(_blocks(10, block))  # the first run's imports are not the system's
     (a, res_a), (b, res_b) = (_lines_of_cosim(_blocks(n, block)) for n in (small, big))
     # the runs are real: the last block of a chain of ten holds the chain's value
     # (y = 0.5 u + 1 from u = 1 at its head: 1.5, 1.75, ... 1 + 0.5 + ... + 0.5**10)
     for res, n in ((res_a, small), (res_b, big)):
         assert len(res.columns) == 1 + 4 * n  # y, x, ramp, n_steps of each
         assert res[f"b{n - 1}.y"][-1] == pytest.approx(2.0 - 0.5 ** 10, rel=1e-12)
-    assert b / a < 1.25 * big / small, (a, b, b / a)  # linear: 8 (measured 7.8)
+    assert b / a < 1.25 * big / small, (a, b, b / a)  # linear: 8 (measured 7.9)
