@@ -2,10 +2,12 @@
 
     python -m benchmarks.compare REV [REV ...] [--system SSD] [--stop 10] [--rounds 5]
 
-Each revision (and the working tree, ``HEAD`` by default last) is checked out as a
-detached git worktree under ``out/compare/<sha>``, its FMUs built by its own
-``fmus.build`` with this venv's Python, and :mod:`benchmarks.worker` ``master`` run from
-it (its ``cosim``, ``models`` and ``fmus`` first on ``PYTHONPATH``). The rounds
+Each revision is checked out as a detached git worktree under ``out/compare/<sha>``,
+its FMUs built by its own ``fmus.build`` with this venv's Python; ``.`` is this working
+tree as it is, with the FMUs ``make fmus`` left in ``build/fmus``. The measuring is
+this tree's :mod:`benchmarks.worker` (run by its path, so every revision is timed by
+the same instrument), over each revision's ``cosim``, ``models`` and ``fmus`` (first on
+``PYTHONPATH``) and its own copy of ``--system`` (a path relative to the tree). The rounds
 interleave the revisions (A B C A B C ...), so a drift of the machine falls on all of
 them alike; each row gives the stepping phase's CPU time of the master's thread per base
 step, minimum and median over the rounds. On a shared machine read the minimum: it is the
@@ -37,15 +39,22 @@ def checkout(rev: str, base: Path) -> Path:
         base.mkdir(parents=True, exist_ok=True)
         _git("worktree", "add", "--detach", str(tree), sha)
     if not (tree / "build" / "fmus" / ".built").exists():
-        subprocess.run([sys.executable, "-m", "fmus.build", "--out", "build/fmus"],
-                       cwd=tree, check=True, capture_output=True, text=True,
-                       env={**os.environ, "PYTHONPATH": str(tree)})
+        proc = subprocess.run([sys.executable, "-m", "fmus.build", "--out", "build/fmus"],
+                              cwd=tree, capture_output=True, text=True,
+                              env={**os.environ, "PYTHONPATH": str(tree)})
+        if proc.returncode != 0:
+            raise RuntimeError(f"{rev}: fmus.build failed:\n{proc.stderr[-2000:]}")
         (tree / "build" / "fmus" / ".built").touch()
     return tree
 
 
 def run(tree: Path, system: str, stop: float) -> dict:
-    cmd = [sys.executable, "-m", "benchmarks.worker", "master", system, "--stop", str(stop)]
+    # run_path: the file's directory is not put first on sys.path (its profile.py would
+    # hide the standard library's); the tree is, by PYTHONPATH
+    worker = str(ROOT / "benchmarks" / "worker.py")
+    cmd = [sys.executable, "-c", "import runpy, sys; sys.argv[0] = sys.argv[1]; "
+           "del sys.argv[1]; runpy.run_path(sys.argv[0], run_name='__main__')", worker,
+           "master", system, "--stop", str(stop)]
     env = {**os.environ, "PYTHONPATH": str(tree), "OPENBLAS_NUM_THREADS": "1"}
     return run_process(cmd, cwd=tree, env=env, timeout=1800)[2]
 
@@ -53,6 +62,9 @@ def run(tree: Path, system: str, stop: float) -> dict:
 def compare(revs, system="examples/quarter_car_pneumatic.ssd", stop=10.0, rounds=5,
             base=None) -> dict:
     """``{rev: {"min_us", "median_us", "runs_us", "columns"}}``: stepping CPU per step."""
+    if Path(system).is_absolute():
+        raise ValueError(f"--system {system}: give a path relative to the tree, so that "
+                         "each revision runs its own copy")
     base = Path(base or ROOT / "out" / "compare")
     trees = {rev: (ROOT if rev == "." else checkout(rev, base)) for rev in revs}
     runs = {rev: [] for rev in revs}
