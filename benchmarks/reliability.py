@@ -62,20 +62,28 @@ def _memory_run(ssd, stop, out):
             "csv_mb": Path(out).stat().st_size / 1e6}
 
 
+def block_chains(n, fmu):
+    """A system of ``n`` kit Blocks (``fmu``) in chains of ten: y = 0.5 u + 1 feeds
+    the next one's u, u = 1 at the head of each chain; two steps of 1 ms."""
+    import cosim
+
+    s = cosim.System(f"blocks_{n}", stop_time=0.002, step=1e-3)
+    for i in range(n):
+        s.add_component(f"b{i}", str(fmu), parameters={"a": 0.5, "b": 1.0})
+        if i % 10:
+            s.connect(f"b{i - 1}.y", f"b{i}.u")
+        else:
+            s.components[f"b{i}"].parameters["u"] = 1.0
+    return s
+
+
 def _setup_run(n, fmu_dir):
     import warnings
 
     import cosim
     from tests import cfmu
 
-    fmu = cfmu.build("Block", fmu_dir)
-    s = cosim.System(f"blocks_{n}", stop_time=0.002, step=1e-3)
-    for i in range(n):  # chains of ten: y = a u + b feeds the next one's u
-        s.add_component(f"b{i}", str(fmu), parameters={"a": 0.5, "b": 1.0})
-        if i % 10:
-            s.connect(f"b{i - 1}.y", f"b{i}.u")
-        else:
-            s.components[f"b{i}"].parameters["u"] = 1.0
+    s = block_chains(n, cfmu.build("Block", fmu_dir))
     clock = StepClock()
     t0, cpu0 = time.perf_counter(), time.thread_time()
     with warnings.catch_warnings():
