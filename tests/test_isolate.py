@@ -100,7 +100,10 @@ def _stalled(csv, rows=100, quiet=1.0, timeout=120.0) -> bool:
 
 
 def test_ctrl_c_stops_a_run_waiting_on_a_hung_isolated_fmu(built, tmp_path):
-    ssd = faulty.system(tmp_path / "s.ssd", built, fault=3, t_fault=0.2)
+    # 1 ms of wall per step: the 200 steps before the hang outlast several of the
+    # master's 0.05 s hand-overs of rows (on a fast machine they fit in the first block,
+    # whose rows come only when the run ends)
+    ssd = faulty.system(tmp_path / "s.ssd", built, fault=3, t_fault=0.2, step_sleep=1e-3)
     proc = faulty.cosim_run(ssd, "--isolate", "trouble", "--out", "r.csv", cwd=tmp_path)
     assert faulty.wait_for(lambda: (tmp_path / "r.json").is_file()
                            and faulty.sidecar(tmp_path / "r.csv")["status"] == "running")
