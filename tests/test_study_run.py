@@ -158,3 +158,20 @@ a_w = {{function = "models.metrics:kpi_weighted_rms", args = {{column = "car.a_s
     assert "Dask dashboard: http://" in p.stdout
     assert "c: 2 cases in" in p.stdout and "(2 done, 0 failed" in p.stdout
     assert (tmp_path / "c.png").stat().st_size > 10_000
+
+
+def _profiler(dask_worker):
+    """Whether Dask's statistical profiler samples this worker's threads."""
+    import dask
+
+    return (dask.config.get("distributed.worker.profile.enabled"),
+            "profile" in dask_worker.periodic_callbacks)
+
+
+def test_the_local_clusters_workers_run_without_the_sampling_profiler(client):
+    """Its sampling holds the GIL the cases' Python needs (6 % of a study's time):
+    off in the workers of a local cluster, and in one its nanny starts again."""
+    assert set(client.run(_profiler).values()) == {(False, False)}
+    first = sorted(client.scheduler_info()["workers"])[0]
+    client.restart_workers([first])
+    assert set(client.run(_profiler).values()) == {(False, False)}

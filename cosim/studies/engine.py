@@ -52,14 +52,26 @@ class StudyResults:
 
 def local_cluster(workers: int | None = None, dashboard: str | None = ":8787"):
     """A local cluster of ``workers`` processes of one thread each (default: the
-    cores, at most 2)."""
+    cores, at most 2), without Dask's statistical profiler in the workers.
+
+    The profiler samples every thread of a worker each 10 ms, holding the GIL that a
+    case's Python (the PythonFMU units) needs: with it, a 200-case study ran 6 % longer
+    (27.0 s against 25.4 s, docs/performance.md). Set in the configuration that the
+    nannies give every worker process they start, also one they start again."""
+    import copy
     import os
 
+    import dask
     from distributed import LocalCluster
 
     n = workers or max(1, min(2, os.cpu_count() or 1))
+    # a nanny merges its config into Dask's at the top level only: a whole copy of
+    # the "distributed" section, so that the setting is its own and outlives this call
+    section = copy.deepcopy(dask.config.get("distributed"))
+    section["worker"]["profile"]["enabled"] = False
     return LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                        dashboard_address=dashboard, silence_logs=logging.ERROR)
+                        dashboard_address=dashboard, silence_logs=logging.ERROR,
+                        config={"distributed": section})
 
 
 @contextmanager
