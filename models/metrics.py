@@ -12,9 +12,11 @@ All functions take plain 1-D arrays sampled at a constant step.
 from __future__ import annotations
 
 import numpy as np
-from scipy import signal
 
 from .units import free_air_l_per_min
+
+# scipy.signal (0.5 s to import) is imported in the functions that filter: a study's
+# client imports this module to check its KPIs by name and filters nothing
 
 # ISO 2631-1:1997 Table 3, weighting Wk (vertical, seated/standing/recumbent).
 _F1, _F2 = 0.4, 100.0          # band limits, Hz (Butterworth, Q = 1/sqrt(2))
@@ -79,6 +81,8 @@ def wk_weighting(fs):
     ndarray, shape (n_sections, 6)
         Second-order sections for :func:`scipy.signal.sosfilt`.
     """
+    from scipy import signal
+
     if not fs > 2 * _F1:
         raise ValueError(f"metrics: sampling frequency fs={fs} Hz is too low for Wk")
     w1, w2, w3, w4, w5, w6 = (2 * np.pi * fi for fi in (_F1, _F2, _F3, _F4, _F5, _F6))
@@ -107,6 +111,8 @@ def wk_filter(a, fs):
     ndarray
         Weighted acceleration aw, m/s².
     """
+    from scipy import signal
+
     return signal.sosfilt(wk_weighting(fs), _as_signal(a, "a"))
 
 
@@ -242,6 +248,8 @@ def lag(p_des, p, dt, max_lag=None):
 
 def _pearson_by_lag(d, m):
     """Correlation coefficient of d[n] and m[n + k] over their overlap, per lag k."""
+    from scipy import signal
+
     n_all = d.size
     d = d - d.mean()
     m = m - m.mean()
