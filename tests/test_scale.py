@@ -4,8 +4,8 @@ The master's work before the first step (reading, resolving, ordering, instantia
 initializing) and after the last (the results' columns and units, freeing) is counted
 as the lines of ``cosim/`` that a run executes (``sys.settrace``), for systems of the
 kit's Block in chains of ten (``benchmarks.reliability.block_chains``, the systems of
-the set-up benchmark) at two sizes. Linear work scales with the size; one loop over the components or columns
-inside another does not (the results' units were built once per column: 10,000
+the set-up benchmark) at two sizes. Linear work scales with the size; one loop over
+the components or columns inside another does not (the results' units were built once per column: 10,000
 components took 16 s to set up and minutes more to end). The seconds are
 ``make bench``'s (docs/reliability.md).
 """

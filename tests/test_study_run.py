@@ -169,7 +169,7 @@ def _profiler(dask_worker):
 
 
 def test_the_local_clusters_workers_run_without_the_sampling_profiler(client):
-    """Its sampling holds the GIL the cases' Python needs (6 % of a study's time):
+    """Its sampling holds the GIL the cases' Python needs (3.5 % of a study's time):
     off in the workers of a local cluster, and in one its nanny starts again."""
     assert set(client.run(_profiler).values()) == {(False, False)}
     first = sorted(client.scheduler_info()["workers"])[0]

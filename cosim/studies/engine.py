@@ -55,8 +55,8 @@ def local_cluster(workers: int | None = None, dashboard: str | None = ":8787"):
     cores, at most 2), without Dask's statistical profiler in the workers.
 
     The profiler samples every thread of a worker each 10 ms, holding the GIL that a
-    case's Python (the PythonFMU units) needs: with it, a 200-case study ran 6 % longer
-    (27.0 s against 25.4 s, docs/performance.md). Set in the configuration that the
+    case's Python (the PythonFMU units) needs: with it, a 200-case study on 2 workers
+    took 26.7 s against 25.8 s (docs/performance.md). Set in the configuration that the
     nannies give every worker process they start, also one they start again."""
     import copy
     import os
