@@ -660,18 +660,8 @@ class _Slaves:
                         IsolatedSlave(name, md, self.dirs[md.path], self.log, self.timeout)
                         if name in self.isolated
                         else FmpySlave(name, md, self.dirs[md.path], self.log))
-            # A signal does not cut an instantiation in this process short: it is
-            # raised once that instance is made (and then freed). PythonFMU runs the
-            # unit's import and constructor inside fmi2Instantiate, and its error path
-            # after an exception there is the least exercised of its code (a SIGSEGV
-            # once in ~500 start-ups signalled here). An isolated one is waited for
-            # on a socket, a wait that a signal interrupts.
-            for slave in self.slaves.values():
-                if isinstance(slave, IsolatedSlave):
-                    slave.instantiate()
-                    continue
-                with interrupts.deferred():
-                    slave.instantiate()
+            for slave in self.slaves.values():  # an in-process one defers a signal
+                slave.instantiate()
         except BaseException:
             self.__exit__(None, None, None)
             raise

@@ -21,7 +21,7 @@ from typing import Callable, Mapping, NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 
-from . import native
+from . import interrupts, native
 from .errors import FmuLoadError, ModelTerminated, SimulationError
 from .messages import MessageLog
 
@@ -433,8 +433,14 @@ class FmpySlave(Slave):
 
     # -- life cycle ------------------------------------------------------------------
     def instantiate(self) -> None:
+        # A signal does not cut an instantiation short: it is raised once the instance
+        # is made (the run then frees it). PythonFMU runs the unit's import and
+        # constructor inside fmi2Instantiate, and its error path after an exception
+        # there is the least exercised of its code (a SIGSEGV once in ~500 start-ups
+        # signalled here).
         try:
-            self._fmu.instantiate(callbacks=self._callbacks, loggingOn=True)
+            with interrupts.deferred():
+                self._fmu.instantiate(callbacks=self._callbacks, loggingOn=True)
         except Exception as exc:
             raise SimulationError(f"component {self.name!r}: fmi2Instantiate failed "
                                   f"({exc}){self._reason()}") from None
