@@ -27,8 +27,10 @@ from benchmarks.timing import ROOT, run_process
 
 
 def _git(*args, cwd=ROOT) -> str:
-    return subprocess.run(["git", *args], cwd=cwd, check=True, capture_output=True,
-                          text=True).stdout.strip()
+    proc = subprocess.run(["git", *args], cwd=cwd, capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise ValueError(f"git {' '.join(args)}: {proc.stderr.strip().splitlines()[-1]}")
+    return proc.stdout.strip()
 
 
 def checkout(rev: str, base: Path) -> Path:
@@ -87,7 +89,12 @@ def main(argv=None) -> int:
     ap.add_argument("--rounds", type=int, default=5)
     ap.add_argument("--out", help="where the worktrees go (default out/compare)")
     args = ap.parse_args(argv)
-    res = compare(args.revs, args.system, args.stop, args.rounds, args.out)
+    try:
+        res = compare(args.revs, args.system, args.stop, args.rounds, args.out)
+    except (ValueError, RuntimeError) as exc:  # a revision, a build, a run: one line
+        print(f"benchmarks.compare: error: {' '.join(str(exc).split())[:500]}",
+              file=sys.stderr)
+        return 2
     print(f"{args.system}, {args.stop:g} s, stepping CPU per base step over "
           f"{args.rounds} interleaved rounds (load {os.getloadavg()[0]:.1f} at the end)")
     print("| revision | min µs | median µs | recorded columns |\n|---|---|---|---|")

@@ -95,6 +95,18 @@ def test_compare_interleaves_the_revisions_and_reads_cpu_per_step(monkeypatch, t
     assert res["b"]["min_us"] == pytest.approx(75.0) and res["b"]["median_us"] == pytest.approx(85.0)
 
 
+def test_compare_says_a_bad_revision_or_system_in_one_line(capsys):
+    from benchmarks import compare
+
+    assert compare.main(["no-such-revision", "--rounds", "1"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "no-such-revision" in err[0], err
+    assert compare.main([".", "--system", "/elsewhere/s.ssd"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["benchmarks.compare: error: --system /elsewhere/s.ssd: give a path "
+                   "relative to the tree, so that each revision runs its own copy"]
+
+
 def test_fmi_clock_sums_by_name():
     c = FmiClock()
     for name, dt in (("fmi2DoStep", 1.0), ("fmi2GetReal", 0.25), ("fmi2DoStep", 0.5),
